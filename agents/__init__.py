@@ -1,0 +1,1 @@
+"""Operators for the crane environments: scripted responses and stable-baselines3 glue."""

@@ -1,0 +1,11 @@
+"""The compiled physics core (SI float64; imports neither gymnasium nor matplotlib).
+
+Model (immutable parameters) in :mod:`.model`, state layout in :mod:`.layout`, compiled
+algorithms in :mod:`.dynamics`, :mod:`.contacts`, :mod:`.integrator`, :mod:`.outputs`, and the
+Python-level :class:`Simulator` in :mod:`.simulator`.
+"""
+
+from crane_env.physics.model import CraneModel, Ground, Gravity, LuGre, Support, pack, reference
+from crane_env.physics.simulator import Simulator, Stability
+
+__all__ = ["CraneModel", "Ground", "Gravity", "LuGre", "Support", "Simulator", "Stability", "pack", "reference"]

@@ -1,0 +1,210 @@
+"""Supports, friction and ground (paper eqs. 2-8).
+
+Symbols (SI):
+
+==========  ==========================================================================
+delta       compression of a contact, y_i(t) - z_P (m); z_P the point's world height
+F_n         normal force, k delta + c (y_i' - z_P'), compression only: max(0, .) (eqs. 2-5)
+z           LuGre bristle deflection (m), dz/dt = v - sigma_0 |v| z / eta(v) (eq. 7)
+eta(v)      Stribeck function mu_c + (mu_s - mu_c) exp(-|v / v_s|^0.5) (eq. 8)
+F_f         friction on the crane, -(sigma_0 z + sigma_1 dz/dt + sigma_2 v) F_n (eq. 6)
+s           soil settlement, ds/dt = (compliance F_spring - s) / creep_time (Duhamel integral
+            with the kernel compliance (1 - exp(-t / creep_time)))
+y_f         Weibull failure, -depth (1 - exp(-((t - t_f) / scale)^shape))
+==========  ==========================================================================
+
+The force entering the creep integral is the spring part k delta of the contact force (so the
+settlement rate does not depend on itself through the damper); the ground under each support
+moves only vertically. A contact that opens (F_n = 0) lets its bristles relax to zero, with the
+time constant ``BRISTLE_RELAX_TIME``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from crane_env.physics._jit import njit
+from crane_env.physics.dynamics import point_jacobian
+from crane_env.physics.layout import IFN, IFT, IGY, IS, ITF, IZ, NC, NS, NV
+
+#: time constant (s) with which bristles of an open contact relax to zero
+BRISTLE_RELAX_TIME = 1.0e-3
+#: |v| below which the Stribeck function's derivative is not used (m/s)
+V_EPS = 1.0e-9
+
+
+@njit
+def ground_surface(prm, x, i, t, Fspring):
+    """Ground displacement y_i (m) and its rate (m/s) under support i at time t (s).
+
+    Settlement (state s_i) plus Weibull failure from x[TF + i]. ``Fspring`` (N) is the spring
+    part of the support's force for the settlement rate.
+    """
+    g = prm.ground[i]
+    s = x[IS + i]
+    y = -s
+    yd = 0.0
+    if g[0] > 0.0:
+        yd = -(g[0] * Fspring - s) / g[1]
+    tf = x[ITF + i]
+    if t > tf and g[3] > 0.0:
+        u = (t - tf) / g[4]
+        kap = g[5]
+        uk = u**kap
+        e = math.exp(-uk)
+        y -= g[3] * (1.0 - e)
+        # d/dt: -depth * e * kappa u^(kappa-1) / scale
+        yd -= g[3] * e * kap * (uk / u if u > 0.0 else 0.0) / g[4]
+    return y, yd
+
+
+@njit
+def stribeck(lg, v):
+    """eta(v) of eq. 8 (dimensionless)."""
+    return lg[1] + (lg[0] - lg[1]) * math.exp(-math.sqrt(abs(v) / lg[5]))
+
+
+@njit
+def lugre_rate(lg, z, v):
+    """dz/dt of eq. 7 (m/s) and eta(v)."""
+    eta = stribeck(lg, v)
+    return v - lg[2] * abs(v) * z / eta, eta
+
+
+@njit
+def contact_forces(prm, x, cfg, t, w, out, dt, implicit):
+    """All nine contacts at state x, time t: forces into ``out``, generalized force into w.Qc.
+
+    With ``implicit`` the contacts' linearisation is added to w.D (= -dF/dv) and w.K
+    (= -dF/dq) for the integrator, and the friction force already includes the predicted
+    bristle increment -sigma_0 dt dz/dt F_n (see integrator.py). ``cfg`` (9,) holds 1.0 for an
+    engaged contact and 0.0 for a retracted one (outriggers in wheel mode).
+    Needs ``kinematics`` first. v is x[14:27].
+    """
+    v = x[14:27]
+    for c in range(NC):
+        J = w.Jc[c]
+        out[IFN + c] = 0.0
+        out[IFT + 2 * c] = 0.0
+        out[IFT + 2 * c + 1] = 0.0
+        if c < NS:
+            body = 0
+            R0 = w.R[0]
+            r = prm.sup_pos[c]
+            px = w.p[0, 0] + R0[0, 0] * r[0] + R0[0, 1] * r[1] + R0[0, 2] * r[2]
+            py = w.p[0, 1] + R0[1, 0] * r[0] + R0[1, 1] * r[1] + R0[1, 2] * r[2]
+            pz = w.p[0, 2] + R0[2, 0] * r[0] + R0[2, 1] * r[1] + R0[2, 2] * r[2]
+        else:
+            body = 7
+            px, py, pz = w.p[7, 0], w.p[7, 1], w.p[7, 2]
+        w.cpos[c, 0], w.cpos[c, 1], w.cpos[c, 2] = px, py, pz
+        point_jacobian(w, body, px, py, pz, J)
+        nv = 6 if body == 0 else NV
+        vx = vy = vz = 0.0
+        for i in range(nv):
+            vx += J[0, i] * v[i]
+            vy += J[1, i] * v[i]
+            vz += J[2, i] * v[i]
+        w.cvel[c, 0], w.cvel[c, 1], w.cvel[c, 2] = vx, vy, vz
+        k = prm.sup_kc[c, 0]
+        cd = prm.sup_kc[c, 1]
+        if c < NS:
+            # settlement rate uses the spring force at the current surface (no damper loop)
+            y0, _ = ground_surface(prm, x, c, t, 0.0)
+            fs = k * (y0 - pz)
+            if fs < 0.0:
+                fs = 0.0
+            y, yd = ground_surface(prm, x, c, t, fs)
+            out[IGY + c] = y
+        else:
+            y, yd = 0.0, 0.0
+        if cfg[c] == 0.0:
+            continue
+        delta = y - pz
+        if delta <= 0.0:
+            continue
+        fn = k * delta + cd * (yd - vz)
+        if fn <= 0.0:
+            continue
+        out[IFN + c] = fn
+        # friction per axis (eqs. 6-8)
+        ftx = 0.0
+        fty = 0.0
+        for a in range(2):
+            lg = prm.lugre[c, a]
+            va = vx if a == 0 else vy
+            z = x[IZ + 2 * c + a]
+            zd, eta = lugre_rate(lg, z, va)
+            f = -(lg[2] * z + lg[3] * zd + lg[4] * va) * fn
+            if implicit:
+                # dz/dt sensitivity to v (eta' neglected), clipped to [0, 1]
+                g = 1.0 - lg[2] * z * (1.0 if va > 0 else -1.0 if va < 0 else 0.0) / eta
+                if g < 0.0:
+                    g = 0.0
+                elif g > 1.0:
+                    g = 1.0
+                f -= lg[2] * dt * zd * fn
+                dcoef = fn * ((lg[2] * dt + lg[3]) * g + lg[4])
+                for i in range(nv):
+                    Ja = J[a, i]
+                    if Ja == 0.0:
+                        continue
+                    for j in range(nv):
+                        w.D[i, j] += dcoef * Ja * J[a, j]
+            if a == 0:
+                ftx = f
+            else:
+                fty = f
+        out[IFT + 2 * c] = ftx
+        out[IFT + 2 * c + 1] = fty
+        for i in range(nv):
+            w.Qc[i] += J[0, i] * ftx + J[1, i] * fty + J[2, i] * fn
+        if implicit:
+            for i in range(nv):
+                Jz = J[2, i]
+                if Jz == 0.0:
+                    continue
+                for j in range(nv):
+                    w.D[i, j] += cd * Jz * J[2, j]
+                    w.K[i, j] += k * Jz * J[2, j]
+
+
+@njit
+def update_bristles(prm, x, out, w, dt):
+    """Advance every bristle state z by dt with the implicit (unconditionally stable) update
+    z+ = (z + dt v) / (1 + dt sigma_0 |v| / eta(v)) at the new point velocity v (eq. 7), read
+    from the contact Jacobians of the step and the new generalized velocity in x.
+    Bristles of open contacts relax to zero with BRISTLE_RELAX_TIME.
+    """
+    decay = math.exp(-dt / BRISTLE_RELAX_TIME)
+    for c in range(NC):
+        nv = 6 if c < NS else NV
+        for a in range(2):
+            iz = IZ + 2 * c + a
+            if out[IFN + c] > 0.0:
+                lg = prm.lugre[c, a]
+                va = 0.0
+                for i in range(nv):
+                    va += w.Jc[c, a, i] * x[14 + i]
+                eta = stribeck(lg, va)
+                x[iz] = (x[iz] + dt * va) / (1.0 + dt * lg[2] * abs(va) / eta)
+            else:
+                x[iz] *= decay
+
+
+@njit
+def update_ground(prm, x, out, w, t, dt):
+    """Advance settlement (exact exponential step of the creep ODE at constant force) and start
+    a failure when a pad's pressure first exceeds its bearing capacity."""
+    for i in range(NS):
+        g = prm.ground[i]
+        fn = out[IFN + i]
+        if g[0] > 0.0:
+            k = prm.sup_kc[i, 0]
+            fs = k * (out[IGY + i] - w.cpos[i, 2])
+            if fs < 0.0:
+                fs = 0.0
+            target = g[0] * fs
+            x[IS + i] = target + (x[IS + i] - target) * math.exp(-dt / g[1])
+        if x[ITF + i] == math.inf and fn / g[7] > g[6]:
+            x[ITF + i] = t

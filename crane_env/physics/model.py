@@ -1,0 +1,523 @@
+"""The crane model: immutable, validated parameters (Pinocchio's *Model*).
+
+Everything here is a frozen dataclass validated at construction; nothing here changes while a
+simulation runs. :func:`reference` builds the reference crane of
+``shared/design/reference-crane.md`` (the paper's Tables 1-2 plus the sheet's assumed values).
+:func:`pack` turns a model into the read-only float64 arrays the compiled core reads.
+
+Symbols (paper notation, SI units):
+
+=============  =====================================================================
+theta, d, a,   Denavit-Hartenberg row ``T_i = Rz(theta) Tz(d) Tx(a) Rx(alpha)`` (Table 1)
+alpha
+k, c           Kelvin-Voigt stiffness (N/m) and damping (N s/m) of a support, eqs. 2-5
+mu_s, mu_c     static and Coulomb friction coefficients, eq. 8
+sigma_0        LuGre normalised bristle stiffness (1/m), eqs. 6-7
+sigma_1        LuGre normalised bristle damping (s/m), eq. 6
+sigma_2        LuGre normalised viscous damping (s/m), eq. 6
+v_s            Stribeck velocity (m/s), eq. 8
+y_i(t)         ground-surface displacement under support i (m, negative = ground drops)
+=============  =====================================================================
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = [
+    "DHRow",
+    "Body",
+    "CraneGeometry",
+    "LuGre",
+    "Support",
+    "Ground",
+    "Gravity",
+    "LoadContact",
+    "IdealDrive",
+    "CraneModel",
+    "Params",
+    "reference",
+    "pack",
+    "SUPPORT_NAMES",
+    "N_SUPPORTS",
+]
+
+N_SUPPORTS = 8
+SUPPORT_NAMES = (
+    "outrigger_front_left",
+    "outrigger_front_right",
+    "outrigger_rear_left",
+    "outrigger_rear_right",
+    "wheel_front_left",
+    "wheel_front_right",
+    "wheel_rear_left",
+    "wheel_rear_right",
+)
+
+
+# --------------------------------------------------------------------------- validation helpers
+def _finite(owner: str, name: str, value: float) -> float:
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
+    return v
+
+
+def _positive(owner: str, name: str, value: float, allow_zero: bool = False) -> float:
+    v = _finite(owner, name, value)
+    if v < 0.0 or (v == 0.0 and not allow_zero):
+        raise ValueError(f"{owner}.{name} must be {'>= 0' if allow_zero else '> 0'}, got {value!r}")
+    return v
+
+
+def _vector(owner: str, name: str, value, n: int = 3) -> tuple[float, ...]:
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.shape != (n,):
+        raise ValueError(f"{owner}.{name} must have {n} entries, got {value!r}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
+    return tuple(float(x) for x in arr)
+
+
+# --------------------------------------------------------------------------- chain
+@dataclass(frozen=True)
+class DHRow:
+    """One standard Denavit-Hartenberg row, ``T = Rz(theta) Tz(d) Tx(a) Rx(alpha)`` (Table 1).
+
+    For a revolute joint the joint variable is added to ``theta``; for a prismatic joint it is
+    added to ``d``. Units: rad, m, m, rad.
+    """
+
+    theta: float
+    d: float
+    a: float
+    alpha: float
+    joint: str = "revolute"  # "revolute" | "prismatic"
+
+    def __post_init__(self):
+        for f in ("theta", "d", "a", "alpha"):
+            object.__setattr__(self, f, _finite("DHRow", f, getattr(self, f)))
+        if self.joint not in ("revolute", "prismatic"):
+            raise ValueError(f"DHRow.joint must be 'revolute' or 'prismatic', got {self.joint!r}")
+
+
+@dataclass(frozen=True)
+class Body:
+    """A rigid body attached to DH frame ``frame`` (6 = base/carrier, 7..13).
+
+    mass in kg; ``com`` the centre of gravity in the body's own frame (m); ``inertia`` the
+    (3, 3) inertia tensor about the CoG in the body's frame axes (kg m^2), or its diagonal.
+    """
+
+    name: str
+    frame: int
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple
+
+    def __post_init__(self):
+        owner = f"Body[{self.name}]"
+        if self.frame not in (6, 7, 8, 9, 10, 11, 12, 13):
+            raise ValueError(f"{owner}.frame must be one of 6..13, got {self.frame!r}")
+        object.__setattr__(self, "mass", _positive(owner, "mass", self.mass, allow_zero=True))
+        object.__setattr__(self, "com", _vector(owner, "com", self.com))
+        inertia = np.asarray(self.inertia, dtype=float)
+        if inertia.shape == (3,):
+            inertia = np.diag(inertia)
+        if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)):
+            raise ValueError(f"{owner}.inertia must be 3 finite values or a 3x3 matrix, got {self.inertia!r}")
+        if not np.allclose(inertia, inertia.T, rtol=0, atol=1e-9 * max(1.0, np.abs(inertia).max())):
+            raise ValueError(f"{owner}.inertia must be symmetric, got {self.inertia!r}")
+        eig = np.linalg.eigvalsh(inertia)
+        if self.mass > 0 and eig.min() <= 0:
+            raise ValueError(f"{owner}.inertia must be positive definite, got eigenvalues {eig!r}")
+        # triangle inequality of principal moments (physically realisable rigid body)
+        if self.mass > 0 and (eig[0] + eig[1] < eig[2] * (1 - 1e-9)):
+            raise ValueError(f"{owner}.inertia violates the triangle inequality: eigenvalues {eig!r}")
+        object.__setattr__(self, "inertia", tuple(tuple(float(x) for x in row) for row in inertia))
+
+
+@dataclass(frozen=True)
+class CraneGeometry:
+    """The serial chain above the base: DH rows of links 7..13 (Table 1) and the bodies (Table 2).
+
+    ``base_row`` is link 6's row (d = 0.66 m, a = 1.0 m), used only to report the paper's
+    virtual base coordinates q1..q6. Joint ranges bound what :meth:`Simulator.reset` accepts.
+    """
+
+    rows: tuple[DHRow, ...]
+    bodies: tuple[Body, ...]
+    base_row: DHRow
+    hook_mass: float = 790.0  # kg, Table 2 "clamming device"
+    telescope_range: tuple[float, float] = (9.5, 19.0)  # m, q9 [assumed]
+    elevation_range_deg: tuple[float, float] = (0.0, 78.0)  # boom elevation q8 - pi/2 [assumed]
+    rope_range: tuple[float, float] = (1.0, 30.0)  # m, q13 [assumed]
+    max_payload: float = 6000.0  # kg [assumed]
+
+    def __post_init__(self):
+        if len(self.rows) != 7:
+            raise ValueError(f"CraneGeometry.rows must hold the 7 rows of links 7..13, got {len(self.rows)}")
+        kinds = tuple(r.joint for r in self.rows)
+        expected = ("revolute", "revolute", "prismatic", "revolute", "revolute", "revolute", "prismatic")
+        if kinds != expected:
+            raise ValueError(f"CraneGeometry.rows joint types must be {expected}, got {kinds}")
+        frames = sorted(b.frame for b in self.bodies)
+        if frames != [6, 7, 8, 9, 13]:
+            raise ValueError(f"CraneGeometry.bodies must be attached to frames 6, 7, 8, 9, 13, got {frames}")
+        _positive("CraneGeometry", "hook_mass", self.hook_mass)
+        for name in ("telescope_range", "elevation_range_deg", "rope_range"):
+            lo, hi = _vector("CraneGeometry", name, getattr(self, name), 2)
+            if not lo < hi:
+                raise ValueError(f"CraneGeometry.{name} must be (low, high) with low < high, got {(lo, hi)}")
+        _positive("CraneGeometry", "max_payload", self.max_payload, allow_zero=True)
+
+    def body(self, frame: int) -> Body:
+        for b in self.bodies:
+            if b.frame == frame:
+                return b
+        raise KeyError(frame)
+
+
+# --------------------------------------------------------------------------- supports
+@dataclass(frozen=True)
+class LuGre:
+    """LuGre friction parameters for one axis of one contact (eqs. 6-8).
+
+    mu_s, mu_c dimensionless; sigma_0 in 1/m, sigma_1 and sigma_2 in s/m (normalised by the
+    normal force, as in the paper's eq. 6); v_s in m/s.
+    """
+
+    mu_s: float = 0.9
+    mu_c: float = 0.7
+    sigma_0: float = 40.0
+    sigma_1: float = 4.9487
+    sigma_2: float = 0.0018
+    v_s: float = 12.5
+
+    def __post_init__(self):
+        for f in ("mu_c", "sigma_1", "sigma_2"):
+            _positive("LuGre", f, getattr(self, f), allow_zero=True)
+        for f in ("mu_s", "sigma_0", "v_s"):
+            _positive("LuGre", f, getattr(self, f))
+        if self.mu_c > self.mu_s:
+            raise ValueError(f"LuGre.mu_c must not exceed mu_s, got mu_c={self.mu_c!r} > mu_s={self.mu_s!r}")
+        if self.mu_c <= 0.0:
+            raise ValueError(f"LuGre.mu_c must be > 0 (eta(v) must stay positive), got {self.mu_c!r}")
+
+
+@dataclass(frozen=True)
+class Support:
+    """A contact point rigidly fixed on the base (eqs. 2-5): an outrigger pad or a wheel.
+
+    ``position`` in frame 6 (m); k in N/m, c in N s/m (vertical Kelvin-Voigt, compression only);
+    ``pad_area`` in m^2 (for the ground pressure); friction per axis x and y (ground plane).
+    """
+
+    name: str
+    label: str
+    kind: str  # "outrigger" | "wheel"
+    position: tuple[float, float, float]
+    k: float
+    c: float
+    pad_area: float
+    friction_x: LuGre = field(default_factory=LuGre)
+    friction_y: LuGre = field(default_factory=LuGre)
+
+    def __post_init__(self):
+        owner = f"Support[{self.name}]"
+        if self.kind not in ("outrigger", "wheel"):
+            raise ValueError(f"{owner}.kind must be 'outrigger' or 'wheel', got {self.kind!r}")
+        object.__setattr__(self, "position", _vector(owner, "position", self.position))
+        _positive(owner, "k", self.k)
+        _positive(owner, "c", self.c, allow_zero=True)
+        _positive(owner, "pad_area", self.pad_area)
+
+
+@dataclass(frozen=True)
+class Ground:
+    """The ground under one support (paper: "kinematic input" y_i(t) under the contact).
+
+    - settlement: Duhamel integral of the support force with the exponential creep kernel
+      ``J(t) = compliance (1 - exp(-t / creep_time))`` (m/N, s); compliance 0 = rigid. One
+      first-order state per support: ``ds/dt = (compliance F_n - s) / creep_time``.
+    - failure: Weibull curve from the failure time t_f,
+      ``y_f(t) = -depth (1 - exp(-((t - t_f) / scale) ** shape))`` (m, s); ``failure_time = inf``
+      never fails on schedule. A failure also starts when the pad pressure first exceeds
+      ``bearing_capacity`` (Pa; inf = never). ``y = -s + y_f``.
+    """
+
+    compliance: float = 0.0
+    creep_time: float = 2.0
+    failure_time: float = math.inf
+    failure_depth: float = 0.4
+    failure_scale: float = 0.4
+    failure_shape: float = 2.0
+    bearing_capacity: float = math.inf
+
+    def __post_init__(self):
+        _positive("Ground", "compliance", self.compliance, allow_zero=True)
+        _positive("Ground", "creep_time", self.creep_time)
+        if math.isnan(float(self.failure_time)) or float(self.failure_time) < 0.0:
+            raise ValueError(f"Ground.failure_time must be >= 0 or inf, got {self.failure_time!r}")
+        _positive("Ground", "failure_depth", self.failure_depth, allow_zero=True)
+        _positive("Ground", "failure_scale", self.failure_scale)
+        _positive("Ground", "failure_shape", self.failure_shape)
+        if math.isnan(float(self.bearing_capacity)) or float(self.bearing_capacity) <= 0.0:
+            raise ValueError(f"Ground.bearing_capacity must be > 0 or inf, got {self.bearing_capacity!r}")
+
+    @staticmethod
+    def rigid() -> Ground:
+        return Ground()
+
+    @staticmethod
+    def soft_soil(compliance: float = 1.0e-7, creep_time: float = 2.0) -> Ground:
+        """Soft soil: 1e-7 m/N settles 15 mm under 150 kN over a few seconds [assumed]."""
+        return Ground(compliance=compliance, creep_time=creep_time)
+
+    @staticmethod
+    def failing(at: float, depth: float = 0.4, scale: float = 0.4, shape: float = 2.0) -> Ground:
+        return Ground(failure_time=at, failure_depth=depth, failure_scale=scale, failure_shape=shape)
+
+
+@dataclass(frozen=True)
+class Gravity:
+    """Gravity in the site frame (world z normal to the ground plane).
+
+    The ground is the plane z = 0 of the world frame; a site slope of ``slope`` rad tilts the
+    gravity vector towards the downhill azimuth ``downhill`` (rad, from world x towards y), so
+    G(q) "includes the effect of the inclination of the whole machine" (paper, eq. 1).
+    """
+
+    g: float = 9.81
+    slope: float = 0.0
+    downhill: float = 0.0
+
+    def __post_init__(self):
+        _positive("Gravity", "g", self.g, allow_zero=True)
+        s = _finite("Gravity", "slope", self.slope)
+        if not 0.0 <= s < math.radians(30.0):
+            raise ValueError(f"Gravity.slope must be in [0, 30 deg) rad, got {self.slope!r}")
+        _finite("Gravity", "downhill", self.downhill)
+
+    def vector(self) -> np.ndarray:
+        """Gravity acceleration in the world frame, m/s^2, shape (3,)."""
+        s, c = math.sin(self.slope), math.cos(self.slope)
+        return self.g * np.array([s * math.cos(self.downhill), s * math.sin(self.downhill), -c])
+
+
+@dataclass(frozen=True)
+class LoadContact:
+    """Compression-only contact of the hook/load with the ground (so the load can be set down).
+
+    k in N/m, c in N s/m, acting at the frame-13 origin against the plane z = 0; LuGre friction
+    in x and y. [beyond the paper; values assumed: stiff enough that 6 t sink about 3 cm]
+    """
+
+    k: float = 2.0e6
+    c: float = 1.5e5
+    friction: LuGre = field(default_factory=lambda: LuGre(mu_s=0.6, mu_c=0.5))
+
+    def __post_init__(self):
+        _positive("LoadContact", "k", self.k)
+        _positive("LoadContact", "c", self.c, allow_zero=True)
+
+
+@dataclass(frozen=True)
+class IdealDrive:
+    """The *ideal* drive: a stiff PD servo on q7, q8, q9, q13 to a commanded trajectory.
+
+    Not the paper's hydraulics (that is :mod:`crane_env.physics.hydraulics`); it is for tests
+    and demos that need the joints to follow a prescribed motion. Gains per joint: kp in
+    N m/rad or N/m, kd in N m s/rad or N s/m. The rope servo can only pull (tension only).
+    """
+
+    kp: tuple[float, float, float, float] = (2.0e9, 4.0e9, 2.0e8, 4.0e7)
+    kd: tuple[float, float, float, float] = (1.0e8, 2.0e8, 5.0e6, 1.5e6)
+
+    def __post_init__(self):
+        for name in ("kp", "kd"):
+            vals = _vector("IdealDrive", name, getattr(self, name), 4)
+            for v in vals:
+                if v < 0:
+                    raise ValueError(f"IdealDrive.{name} must be >= 0, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, vals)
+
+
+@dataclass(frozen=True)
+class CraneModel:
+    """The whole model: chain, supports, ground per support, gravity, load contact, drive."""
+
+    geometry: CraneGeometry
+    supports: tuple[Support, ...]
+    grounds: tuple[Ground, ...]
+    gravity: Gravity = field(default_factory=Gravity)
+    load_contact: LoadContact = field(default_factory=LoadContact)
+    ideal_drive: IdealDrive = field(default_factory=IdealDrive)
+    wheel_gap: float = 0.05  # m, wheels hang this far up when on outriggers
+    dt: float = 0.005  # s, default physics step (see integrator.py for why this is safe)
+    friction: bool = True  # False: every LuGre force is zero (for energy tests)
+
+    def __post_init__(self):
+        if len(self.supports) != N_SUPPORTS:
+            raise ValueError(f"CraneModel.supports must hold {N_SUPPORTS} supports, got {len(self.supports)}")
+        kinds = tuple(s.kind for s in self.supports)
+        if kinds != ("outrigger",) * 4 + ("wheel",) * 4:
+            raise ValueError(f"CraneModel.supports must be 4 outriggers then 4 wheels, got {kinds}")
+        if len(self.grounds) != N_SUPPORTS:
+            raise ValueError(f"CraneModel.grounds must hold {N_SUPPORTS} entries, got {len(self.grounds)}")
+        _positive("CraneModel", "wheel_gap", self.wheel_gap, allow_zero=True)
+        dt = _positive("CraneModel", "dt", self.dt)
+        if dt > 0.02:
+            raise ValueError(f"CraneModel.dt must be <= 0.02 s, got {self.dt!r}")
+
+    def replace(self, **changes) -> CraneModel:
+        """A copy with some fields changed (validated again)."""
+        kw = {f.name: getattr(self, f.name) for f in fields(self)}
+        kw.update(changes)
+        return CraneModel(**kw)
+
+    def with_ground(self, index: int, ground: Ground) -> CraneModel:
+        grounds = list(self.grounds)
+        grounds[index] = ground
+        return self.replace(grounds=tuple(grounds))
+
+    def with_friction(self, mu_s: float, mu_c: float, which: str = "all") -> CraneModel:
+        """Same model with (mu_s, mu_c) on the wheels, the outriggers or all supports."""
+        sups = []
+        for s in self.supports:
+            if which == "all" or which == s.kind or which == s.kind + "s":
+                fx = LuGre(**{**s.friction_x.__dict__, "mu_s": mu_s, "mu_c": mu_c})
+                fy = LuGre(**{**s.friction_y.__dict__, "mu_s": mu_s, "mu_c": mu_c})
+                s = Support(**{**s.__dict__, "friction_x": fx, "friction_y": fy})
+            sups.append(s)
+        return self.replace(supports=tuple(sups))
+
+    @property
+    def total_mass_empty(self) -> float:
+        """Mass of the machine with the hook and no payload, kg."""
+        return sum(b.mass for b in self.geometry.bodies)
+
+
+# --------------------------------------------------------------------------- reference crane
+def reference() -> CraneModel:
+    """The reference crane of ``reference-crane.md`` ([paper] Tables 1-2, [assumed] rest)."""
+    hp = math.pi / 2
+    rows = (
+        DHRow(0.0, 0.85, -1.51, -hp, "revolute"),  # 7 cabin swing
+        DHRow(0.0, 0.0, 0.0, -hp, "revolute"),  # 8 boom luff
+        DHRow(math.pi, 0.0, 0.0, 0.0, "prismatic"),  # 9 telescope
+        DHRow(0.0, 0.0, 0.0, -hp, "revolute"),  # 10 rope rotation
+        DHRow(0.0, 0.0, 0.0, hp, "revolute"),  # 11 rope rotation
+        DHRow(0.0, 0.0, 0.0, 0.0, "revolute"),  # 12 hook spin about the rope
+        DHRow(0.0, 0.0, 0.0, 0.0, "prismatic"),  # 13 rope length
+    )
+    bodies = (
+        Body("base", 6, 12000.0, (-1.8, 0.0, -0.33), (7700.0, 82400.0, 87300.0)),
+        Body("cabin", 7, 4000.0, (0.0, 0.26, 0.0), (2800.0, 3800.0, 5100.0)),
+        Body("boom", 8, 2400.0, (0.3, 0.0, 2.83), (7200.0, 7200.0, 100.0)),
+        Body("telescope", 9, 1600.0, (0.35, 0.0, -4.5), (10800.0, 10800.0, 50.0)),
+        Body("hook", 13, 790.0, (0.0, 0.0, 0.0), (50.0, 50.0, 50.0)),
+    )
+    geometry = CraneGeometry(rows=rows, bodies=bodies, base_row=DHRow(0.0, 0.66, 1.0, 0.0))
+    out_k, out_c, wh_k, wh_c = 20.0e6, 2.55e6, 17.5e5, 7.5e4  # [paper]
+    pad = 0.5 * 0.5  # m^2 outrigger pontoon [assumed]
+    tyre = 0.3 * 0.4  # m^2 tyre patch [assumed]
+    positions = (
+        ("a", "outrigger", (2.4, 3.0, -1.9)),
+        ("b", "outrigger", (2.4, -3.0, -1.9)),
+        ("c", "outrigger", (-3.4, 3.0, -1.9)),
+        ("d", "outrigger", (-3.4, -3.0, -1.9)),
+        ("e", "wheel", (3.4, 1.25, -1.85)),
+        ("f", "wheel", (3.4, -1.25, -1.85)),
+        ("g", "wheel", (-3.9, 1.25, -1.85)),
+        ("h", "wheel", (-3.9, -1.25, -1.85)),
+    )
+    supports = tuple(
+        Support(
+            name=SUPPORT_NAMES[i],
+            label=lab,
+            kind=kind,
+            position=pos,
+            k=out_k if kind == "outrigger" else wh_k,
+            c=out_c if kind == "outrigger" else wh_c,
+            pad_area=pad if kind == "outrigger" else tyre,
+        )
+        for i, (lab, kind, pos) in enumerate(positions)
+    )
+    return CraneModel(geometry=geometry, supports=supports, grounds=(Ground(),) * N_SUPPORTS)
+
+
+# --------------------------------------------------------------------------- packing
+class Params(NamedTuple):
+    """Read-only float64/int64 arrays that the compiled kernels read (packed by :func:`pack`).
+
+    Bodies are indexed 0..7 for frames 6..13 (0 = base). Contacts 0..7 are the supports,
+    contact 8 is the load.
+    """
+
+    dh: np.ndarray  # (7, 4) theta, d, a, alpha offsets of links 7..13
+    jtype: np.ndarray  # (7,) int64: 0 revolute, 1 prismatic
+    body_mass: np.ndarray  # (8,) kg, body 7 (frame 13) without payload
+    body_com: np.ndarray  # (8, 3) m, in own frame
+    body_inertia: np.ndarray  # (8, 3, 3) kg m^2 about CoG, own frame axes
+    sup_pos: np.ndarray  # (8, 3) m, in frame 6
+    sup_kc: np.ndarray  # (9, 2) k N/m, c N s/m; row 8 = load contact
+    lugre: np.ndarray  # (9, 2, 6) mu_s, mu_c, sigma_0, sigma_1, sigma_2, v_s per axis x, y
+    ground: np.ndarray  # (8, 8) compliance, creep_time, t_fail, depth, scale, shape, p_max, area
+    gravity: np.ndarray  # (3,) m/s^2, world
+    servo: np.ndarray  # (4, 2) kp, kd of the ideal drive on q7, q8, q9, q13
+
+
+def _lugre_row(lg: LuGre) -> list[float]:
+    return [lg.mu_s, lg.mu_c, lg.sigma_0, lg.sigma_1, lg.sigma_2, lg.v_s]
+
+
+def pack(model: CraneModel) -> Params:
+    """Pack a model into the arrays of :class:`Params` (made read-only)."""
+    geo = model.geometry
+    dh = np.array([[r.theta, r.d, r.a, r.alpha] for r in geo.rows])
+    jtype = np.array([0 if r.joint == "revolute" else 1 for r in geo.rows], dtype=np.int64)
+    mass = np.zeros(8)
+    com = np.zeros((8, 3))
+    inertia = np.zeros((8, 3, 3))
+    for b in geo.bodies:
+        i = b.frame - 6
+        mass[i] = b.mass
+        com[i] = b.com
+        inertia[i] = np.array(b.inertia)
+    sup_pos = np.array([s.position for s in model.supports])
+    kc = np.zeros((9, 2))
+    lugre = np.zeros((9, 2, 6))
+    for i, s in enumerate(model.supports):
+        kc[i] = (s.k, s.c)
+        lugre[i, 0] = _lugre_row(s.friction_x)
+        lugre[i, 1] = _lugre_row(s.friction_y)
+    kc[8] = (model.load_contact.k, model.load_contact.c)
+    lugre[8, 0] = lugre[8, 1] = _lugre_row(model.load_contact.friction)
+    if not model.friction:
+        # sigma_0 = sigma_1 = sigma_2 = 0: F_f = 0 exactly, eta = 1 keeps eq. 7 regular
+        lugre[:] = [1.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    ground = np.array(
+        [
+            [
+                g.compliance,
+                g.creep_time,
+                g.failure_time,
+                g.failure_depth,
+                g.failure_scale,
+                g.failure_shape,
+                g.bearing_capacity,
+                s.pad_area,
+            ]
+            for g, s in zip(model.grounds, model.supports, strict=True)
+        ]
+    )
+    servo = np.array([model.ideal_drive.kp, model.ideal_drive.kd]).T.copy()
+    p = Params(dh, jtype, mass, com, inertia, sup_pos, kc, lugre, ground, model.gravity.vector(), servo)
+    for a in p:
+        a.setflags(write=False)
+    return p

@@ -1,0 +1,219 @@
+"""Derived outputs: base Euler angles, the paper's q1..q13, support polygon, stability margins.
+
+Conventions
+-----------
+- World frame = the paper's frame 0: z up, ground plane z = 0. Upright, the carrier's frame 6
+  is ``Rz(pi/2)`` from the world frame (the DH rows 1-5 at q4 = q6 = 0, q5 = -pi/2).
+- Base roll, pitch, yaw (rad): the Z-Y-X Euler angles of ``R_rel = Rz(-pi/2) R_0^6``, i.e.
+  yaw about world z, then pitch about the carrier's y6 axis (nose down positive), then roll
+  about its long axis x6 (left side up... positive roll lifts the left side, y6). Zero upright.
+- Tilt (rad): angle between z6 and world z, arccos(R[2, 2]); regular in every orientation.
+- The paper's q4, q5, q6: with ``R_pre = Rz(pi/2) Rx(pi/2) Rz(pi/2) Rx(pi/2)`` (links 1-3) the
+  chain of links 4-6 gives ``R_pre^T R_0^6 Rx(pi) = Rz(q4) Ry(q5) Rz(-q6)``, a Z-Y-Z set read
+  with q5 in (-pi, 0) (upright q5 = -pi/2); it locks at a 90 degree tilt, where q4 and q6 are
+  reported with q6 = 0. q1, q2, q3 follow from the position of A.
+
+Stability (all on the ground plane, world x-y):
+- support polygon: convex hull of the loaded supports (F_n > 0);
+- stability margin (m): signed distance from the centre of pressure sum(F_n p) / sum(F_n) to
+  the nearest polygon edge, positive inside; 0 with fewer than three loaded supports (the
+  crane then stands on an edge or a point: it is tipping);
+- force-angle measure (Papadopoulos and Rey 1996), N rad: for each polygon edge (tip-over
+  axis) the angle between the net force on the machine's centre of mass that the supports must
+  carry (f_r = -sum of support forces) and the edge normal through the centre of mass, signed
+  positive while the force passes inside; the measure is min over edges of theta_i |f_r|.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from crane_env.physics._jit import njit
+from crane_env.physics.layout import IFN, IFT, NB, NS
+
+_HALF_PI = 0.5 * math.pi
+# R_pre = Rz(pi/2) Rx(pi/2) Rz(pi/2) Rx(pi/2): rotation of links 1-3 (the translations)
+_R_PRE = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+@njit
+def base_rpy(R):
+    """Roll, pitch, yaw (rad) of the base rotation R (3, 3) = R_0^6 (see module docstring)."""
+    # R_rel = Rz(-pi/2) R: rows (R[1], -R[0], R[2])
+    r00, r10, r20 = R[1, 0], -R[0, 0], R[2, 0]
+    r21, r22 = R[2, 1], R[2, 2]
+    yaw = math.atan2(r10, r00)
+    pitch = -math.asin(max(-1.0, min(1.0, r20)))
+    roll = math.atan2(r21, r22)
+    return roll, pitch, yaw
+
+
+@njit
+def tilt_angle(R):
+    """Angle (rad) between the carrier's z6 axis and world z."""
+    return math.acos(max(-1.0, min(1.0, R[2, 2])))
+
+
+def paper_base_coordinates(R: np.ndarray, p: np.ndarray, d6: float = 0.66, a6: float = 1.0) -> np.ndarray:
+    """The paper's q1..q6 (m, m, m, rad, rad, rad) of the base pose (R_0^6, position of A)."""
+    Rz = _R_PRE.T @ R @ np.diag([1.0, -1.0, -1.0])  # Rx(pi)
+    # Z-Y-Z: Rz(a) Ry(b) Rz(c) with b in (-pi, 0)
+    cb = max(-1.0, min(1.0, Rz[2, 2]))
+    q5 = -math.acos(cb)
+    if abs(math.sin(q5)) > 1e-9:
+        q4 = math.atan2(-Rz[1, 2], -Rz[0, 2])
+        c = math.atan2(-Rz[2, 1], Rz[2, 0])
+    else:  # locked: report q6 = 0
+        c = 0.0
+        q4 = math.atan2(Rz[1, 0], Rz[0, 0])
+    q6 = -c
+    # position: A = p123 + R_05 (a6 cos q6, a6 sin q6, d6), p123 = (q2, q3, q1)
+    c4, s4, c5, s5 = math.cos(q4), math.sin(q4), math.cos(q5), math.sin(q5)
+    rz4 = np.array([[c4, -s4, 0], [s4, c4, 0], [0, 0, 1.0]])
+    rz5 = np.array([[c5, -s5, 0], [s5, c5, 0], [0, 0, 1.0]])
+    rxm = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])  # Rx(-pi/2)
+    R05 = _R_PRE @ rz4 @ rxm @ rz5 @ rxm
+    t = np.array([a6 * math.cos(q6), a6 * math.sin(q6), d6])
+    p123 = p - R05 @ t
+    return np.array([p123[2], p123[0], p123[1], q4, q5, q6])
+
+
+@njit
+def _hull(px, py, idx, n, hull):
+    """Convex hull (counter-clockwise, gift wrapping) of points idx[:n]; returns its size."""
+    if n == 0:
+        return 0
+    # leftmost point (lowest x, then lowest y)
+    start = 0
+    for i in range(1, n):
+        a, b = idx[i], idx[start]
+        if px[a] < px[b] or (px[a] == px[b] and py[a] < py[b]):
+            start = i
+    m = 0
+    cur = start
+    while True:
+        hull[m] = idx[cur]
+        m += 1
+        nxt = (cur + 1) % n
+        for i in range(n):
+            if i == cur:
+                continue
+            a, b, c = idx[cur], idx[nxt], idx[i]
+            cross = (px[b] - px[a]) * (py[c] - py[a]) - (py[b] - py[a]) * (px[c] - px[a])
+            if cross < 0.0:
+                nxt = i
+            elif cross == 0.0:
+                # collinear: keep the farther one
+                db = (px[b] - px[a]) ** 2 + (py[b] - py[a]) ** 2
+                dc = (px[c] - px[a]) ** 2 + (py[c] - py[a]) ** 2
+                if dc > db:
+                    nxt = i
+        cur = nxt
+        if cur == start or m >= n:
+            break
+    return m
+
+
+@njit
+def stability(cpos, out, com, hull):
+    """Stability measures from the support forces in ``out`` and contact points ``cpos`` (9, 3).
+
+    Returns (margin m, force_angle N rad, cop_x, cop_y, n_hull); ``hull`` (8,) int receives the
+    support indices of the polygon, counter-clockwise. ``com`` (3,) is the machine's centre of
+    mass (m, world).
+    """
+    px = np.empty(NS)
+    py = np.empty(NS)
+    idx = np.empty(NS, dtype=np.int64)
+    n = 0
+    ftot = 0.0
+    cx = 0.0
+    cy = 0.0
+    frx = 0.0
+    fry = 0.0
+    frz = 0.0
+    for i in range(NS):
+        px[i] = cpos[i, 0]
+        py[i] = cpos[i, 1]
+        fn = out[IFN + i]
+        frx -= out[IFT + 2 * i]
+        fry -= out[IFT + 2 * i + 1]
+        frz -= fn
+        if fn > 0.0:
+            idx[n] = i
+            n += 1
+            ftot += fn
+            cx += fn * px[i]
+            cy += fn * py[i]
+    if ftot > 0.0:
+        cx /= ftot
+        cy /= ftot
+    m = _hull(px, py, idx, n, hull)
+    if m < 3:
+        return 0.0, 0.0, cx, cy, m
+    margin = math.inf
+    fa = math.inf
+    fmag = math.sqrt(frx * frx + fry * fry + frz * frz)
+    for e in range(m):
+        a = hull[e]
+        b = hull[(e + 1) % m]
+        ex = px[b] - px[a]
+        ey = py[b] - py[a]
+        L = math.sqrt(ex * ex + ey * ey)
+        if L == 0.0:
+            continue
+        ex /= L
+        ey /= L
+        # inward normal of a counter-clockwise polygon edge: (-ey, ex)
+        d = (cx - px[a]) * -ey + (cy - py[a]) * ex
+        if d < margin:
+            margin = d
+        # force angle: axis a_i along the edge (horizontal), l_i = CoM offset normal to it
+        # l_i: normal from the centre of mass to the tip-over axis (Papadopoulos-Rey)
+        lx = px[a] - com[0]
+        ly = py[a] - com[1]
+        lz = cpos[a, 2] - com[2]
+        s = lx * ex + ly * ey
+        lx -= s * ex
+        ly -= s * ey
+        ll = math.sqrt(lx * lx + ly * ly + lz * lz)
+        s = frx * ex + fry * ey
+        fx = frx - s * ex
+        fy = fry - s * ey
+        fz = frz
+        ff = math.sqrt(fx * fx + fy * fy + fz * fz)
+        if ll == 0.0 or ff == 0.0:
+            continue
+        cosang = (fx * lx + fy * ly + fz * lz) / (ff * ll)
+        th = math.acos(max(-1.0, min(1.0, cosang)))
+        # sign: positive while f passes on the inner side of the axis: (l x f) . a > 0 for
+        # the counter-clockwise edge direction a = (ex, ey, 0)
+        cr = (ly * fz - lz * fy) * ex + (lz * fx - lx * fz) * ey
+        sgn = 1.0 if cr >= 0.0 else -1.0
+        val = sgn * th * fmag
+        if val < fa:
+            fa = val
+    return margin, fa, cx, cy, m
+
+
+@njit
+def center_of_mass(prm, payload, w, com):
+    """Centre of mass of the whole machine (with payload) into com (3,), m; returns the mass."""
+    mt = 0.0
+    com[0] = com[1] = com[2] = 0.0
+    for bi in range(NB):
+        m = prm.body_mass[bi] + (payload if bi == NB - 1 else 0.0)
+        if m == 0.0:
+            continue
+        Rb = w.R[bi]
+        for r in range(3):
+            c = w.p[bi, r]
+            for a in range(3):
+                c += Rb[r, a] * prm.body_com[bi, a]
+            com[r] += m * c
+        mt += m
+    for r in range(3):
+        com[r] /= mt
+    return mt
