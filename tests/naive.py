@@ -85,19 +85,19 @@ NQ = 13
 #: Joint type "R": theta_i = q_i (the listed theta is unused, None);
 #: joint type "P": d_i = q_i (the listed d is unused, None).
 DH_TABLE = (
-    ("P", np.pi / 2, None, 0.0, np.pi / 2),   # 1
-    ("P", np.pi / 2, None, 0.0, np.pi / 2),   # 2
-    ("P", 0.0, None, 0.0, 0.0),               # 3
-    ("R", None, 0.0, 0.0, -np.pi / 2),        # 4
-    ("R", None, 0.0, 0.0, -np.pi / 2),        # 5
-    ("R", None, 0.66, 1.0, 0.0),              # 6
-    ("R", None, 0.85, -1.51, -np.pi / 2),     # 7
-    ("R", None, 0.0, 0.0, -np.pi / 2),        # 8
-    ("P", np.pi, None, 0.0, 0.0),             # 9
-    ("R", None, 0.0, 0.0, -np.pi / 2),        # 10
-    ("R", None, 0.0, 0.0, np.pi / 2),         # 11
-    ("R", None, 0.0, 0.0, 0.0),               # 12
-    ("P", 0.0, None, 0.0, 0.0),               # 13
+    ("P", np.pi / 2, None, 0.0, np.pi / 2),  # 1
+    ("P", np.pi / 2, None, 0.0, np.pi / 2),  # 2
+    ("P", 0.0, None, 0.0, 0.0),  # 3
+    ("R", None, 0.0, 0.0, -np.pi / 2),  # 4
+    ("R", None, 0.0, 0.0, -np.pi / 2),  # 5
+    ("R", None, 0.66, 1.0, 0.0),  # 6
+    ("R", None, 0.85, -1.51, -np.pi / 2),  # 7
+    ("R", None, 0.0, 0.0, -np.pi / 2),  # 8
+    ("P", np.pi, None, 0.0, 0.0),  # 9
+    ("R", None, 0.0, 0.0, -np.pi / 2),  # 10
+    ("R", None, 0.0, 0.0, np.pi / 2),  # 11
+    ("R", None, 0.0, 0.0, 0.0),  # 12
+    ("P", 0.0, None, 0.0, 0.0),  # 13
 )
 
 #: Rigid bodies: frame index, mass (kg), CoG in own frame (m), diagonal
@@ -105,16 +105,11 @@ DH_TABLE = (
 #: massless.  Frame 13 is the hook only; the payload is added separately
 #: (``payload_mass``) as a point mass at the frame-13 origin.
 REFERENCE_BODIES = (
-    {"name": "base", "frame": 6, "mass": 12000.0,
-     "com": (-1.8, 0.0, -0.33), "inertia": (7700.0, 82400.0, 87300.0)},
-    {"name": "cabin", "frame": 7, "mass": 4000.0,
-     "com": (0.0, 0.26, 0.0), "inertia": (2800.0, 3800.0, 5100.0)},
-    {"name": "boom", "frame": 8, "mass": 2400.0,
-     "com": (0.3, 0.0, 2.83), "inertia": (7200.0, 7200.0, 100.0)},
-    {"name": "telescope", "frame": 9, "mass": 1600.0,
-     "com": (0.35, 0.0, -4.5), "inertia": (10800.0, 10800.0, 50.0)},
-    {"name": "hook", "frame": 13, "mass": 790.0,
-     "com": (0.0, 0.0, 0.0), "inertia": (50.0, 50.0, 50.0)},
+    {"name": "base", "frame": 6, "mass": 12000.0, "com": (-1.8, 0.0, -0.33), "inertia": (7700.0, 82400.0, 87300.0)},
+    {"name": "cabin", "frame": 7, "mass": 4000.0, "com": (0.0, 0.26, 0.0), "inertia": (2800.0, 3800.0, 5100.0)},
+    {"name": "boom", "frame": 8, "mass": 2400.0, "com": (0.3, 0.0, 2.83), "inertia": (7200.0, 7200.0, 100.0)},
+    {"name": "telescope", "frame": 9, "mass": 1600.0, "com": (0.35, 0.0, -4.5), "inertia": (10800.0, 10800.0, 50.0)},
+    {"name": "hook", "frame": 13, "mass": 790.0, "com": (0.0, 0.0, 0.0), "inertia": (50.0, 50.0, 50.0)},
 )
 
 #: Step for the finite-difference body Jacobians (method="fd").
@@ -131,8 +126,15 @@ def _bodies_with_payload(payload_mass, bodies):
     """Body list plus the payload as a point mass at the frame-13 origin."""
     out = [dict(b) for b in bodies]
     if payload_mass != 0.0:
-        out.append({"name": "payload", "frame": 13, "mass": float(payload_mass),
-                    "com": (0.0, 0.0, 0.0), "inertia": (0.0, 0.0, 0.0)})
+        out.append(
+            {
+                "name": "payload",
+                "frame": 13,
+                "mass": float(payload_mass),
+                "com": (0.0, 0.0, 0.0),
+                "inertia": (0.0, 0.0, 0.0),
+            }
+        )
     return out
 
 
@@ -145,16 +147,19 @@ def total_mass(payload_mass, bodies=REFERENCE_BODIES):
 # Kinematics
 # ---------------------------------------------------------------------------
 
+
 def dh_transform(theta, d, a, alpha):
     """T = Rz(theta) Tz(d) Tx(a) Rx(alpha), written out explicitly."""
     ct, st = np.cos(theta), np.sin(theta)
     ca, sa = np.cos(alpha), np.sin(alpha)
-    return np.array([
-        [ct, -st * ca, st * sa, a * ct],
-        [st, ct * ca, -ct * sa, a * st],
-        [0.0, sa, ca, d],
-        [0.0, 0.0, 0.0, 1.0],
-    ])
+    return np.array(
+        [
+            [ct, -st * ca, st * sa, a * ct],
+            [st, ct * ca, -ct * sa, a * st],
+            [0.0, sa, ca, d],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
 
 
 def paper_fk(qp):
@@ -207,7 +212,7 @@ def point_jacobian(frames, frame, point_world):
     Jv = np.zeros((3, NQ))
     Jw = np.zeros((3, NQ))
     c = np.asarray(point_world, float)
-    for j in range(frame):            # joints 1..frame move this body
+    for j in range(frame):  # joints 1..frame move this body
         z = frames[j][:3, 2]
         o = frames[j][:3, 3]
         if DH_TABLE[j][0] == "R":
@@ -252,6 +257,7 @@ def body_jacobians_fd(qp, frame, com_local, h=FD_STEP_JACOBIAN):
 # Energies and the mass matrix (paper coordinates)
 # ---------------------------------------------------------------------------
 
+
 def paper_mass_matrix(qp, payload_mass, bodies=REFERENCE_BODIES, method="analytic"):
     """Joint-space mass matrix M_p(qp) (13x13) in paper coordinates.
 
@@ -280,8 +286,7 @@ def potential_energy(qp, payload_mass, gravity=GRAVITY, bodies=REFERENCE_BODIES)
     """V = -sum_b m_b g . c_b (J)."""
     g = np.asarray(gravity, float)
     frames = paper_fk(qp)
-    return -sum(b["mass"] * g @ _world_com(frames[b["frame"]], b)
-                for b in _bodies_with_payload(payload_mass, bodies))
+    return -sum(b["mass"] * g @ _world_com(frames[b["frame"]], b) for b in _bodies_with_payload(payload_mass, bodies))
 
 
 def kinetic_energy(qp, qdp, payload_mass, bodies=REFERENCE_BODIES):
@@ -292,8 +297,7 @@ def kinetic_energy(qp, qdp, payload_mass, bodies=REFERENCE_BODIES):
 
 def total_energy(qp, qdp, payload_mass, gravity=GRAVITY, bodies=REFERENCE_BODIES):
     """Kinetic plus potential energy (J)."""
-    return (kinetic_energy(qp, qdp, payload_mass, bodies)
-            + potential_energy(qp, payload_mass, gravity, bodies))
+    return kinetic_energy(qp, qdp, payload_mass, bodies) + potential_energy(qp, payload_mass, gravity, bodies)
 
 
 def paper_gravity_analytic(qp, payload_mass, gravity=GRAVITY, bodies=REFERENCE_BODIES):
@@ -307,8 +311,7 @@ def paper_gravity_analytic(qp, payload_mass, gravity=GRAVITY, bodies=REFERENCE_B
     return G
 
 
-def paper_bias(qp, qdp, payload_mass, gravity=GRAVITY, bodies=REFERENCE_BODIES,
-               h=FD_STEP_DYNAMICS):
+def paper_bias(qp, qdp, payload_mass, gravity=GRAVITY, bodies=REFERENCE_BODIES, h=FD_STEP_DYNAMICS):
     """b_p = C(q, qd) + G(q) from Lagrange's equations, by central differences.
 
     C_k = sum_ij (dM_kj/dq_i - 1/2 dM_ij/dq_k) qd_i qd_j = (Mdot qd)_k - dT/dq_k,
@@ -320,8 +323,9 @@ def paper_bias(qp, qdp, payload_mass, gravity=GRAVITY, bodies=REFERENCE_BODIES,
     qdp = np.asarray(qdp, float)
 
     def lagrangian(q):
-        return (0.5 * qdp @ paper_mass_matrix(q, payload_mass, bodies) @ qdp
-                - potential_energy(q, payload_mass, gravity, bodies))
+        return 0.5 * qdp @ paper_mass_matrix(q, payload_mass, bodies) @ qdp - potential_energy(
+            q, payload_mass, gravity, bodies
+        )
 
     grad_L = np.zeros(NQ)
     for k in range(NQ):
@@ -332,8 +336,10 @@ def paper_bias(qp, qdp, payload_mass, gravity=GRAVITY, bodies=REFERENCE_BODIES,
     vmax = np.max(np.abs(qdp))
     if vmax > 0.0:
         s = h / vmax
-        Mdot = (paper_mass_matrix(qp + s * qdp, payload_mass, bodies)
-                - paper_mass_matrix(qp - s * qdp, payload_mass, bodies)) / (2 * s)
+        Mdot = (
+            paper_mass_matrix(qp + s * qdp, payload_mass, bodies)
+            - paper_mass_matrix(qp - s * qdp, payload_mass, bodies)
+        ) / (2 * s)
     else:
         Mdot = np.zeros((NQ, NQ))
     return Mdot @ qdp - grad_L
@@ -347,8 +353,9 @@ def paper_coriolis_christoffel(qp, qdp, payload_mass, bodies=REFERENCE_BODIES, h
     for i in range(NQ):
         e = np.zeros(NQ)
         e[i] = h
-        dM[i] = (paper_mass_matrix(qp + e, payload_mass, bodies)
-                 - paper_mass_matrix(qp - e, payload_mass, bodies)) / (2 * h)
+        dM[i] = (paper_mass_matrix(qp + e, payload_mass, bodies) - paper_mass_matrix(qp - e, payload_mass, bodies)) / (
+            2 * h
+        )
     C = np.zeros(NQ)
     for k in range(NQ):
         for i in range(NQ):
@@ -357,8 +364,7 @@ def paper_coriolis_christoffel(qp, qdp, payload_mass, bodies=REFERENCE_BODIES, h
     return C
 
 
-def paper_forward_dynamics(qp, qdp, payload_mass, gravity=GRAVITY, bodies=REFERENCE_BODIES,
-                           tau=None):
+def paper_forward_dynamics(qp, qdp, payload_mass, gravity=GRAVITY, bodies=REFERENCE_BODIES, tau=None):
     """qdd = M_p^-1 (tau - b_p)."""
     M = paper_mass_matrix(qp, payload_mass, bodies)
     b = paper_bias(qp, qdp, payload_mass, gravity, bodies)
@@ -369,6 +375,7 @@ def paper_forward_dynamics(qp, qdp, payload_mass, gravity=GRAVITY, bodies=REFERE
 # ---------------------------------------------------------------------------
 # The project's state convention
 # ---------------------------------------------------------------------------
+
 
 def rotation_to_quaternion(R):
     """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix (Shepperd)."""
@@ -393,11 +400,13 @@ def rotation_to_quaternion(R):
 def quaternion_to_rotation(qt):
     """Rotation matrix of a unit quaternion (w, x, y, z)."""
     w, x, y, z = np.asarray(qt, float) / np.linalg.norm(qt)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def phi_matrix(qp):
@@ -486,8 +495,10 @@ def ours_mass_and_bias_from_paper(qp, qdp, payload_mass, gravity=GRAVITY, bodies
 # Convenience configurations
 # ---------------------------------------------------------------------------
 
-def upright_qp(q7=0.0, q8=np.pi / 2 + np.deg2rad(40.0), q9=14.0, q10=None, q11=None,
-               q12=0.0, q13=5.0, base_xyz=(0.0, 0.0, 0.0)):
+
+def upright_qp(
+    q7=0.0, q8=np.pi / 2 + 40.0 * np.pi / 180.0, q9=14.0, q10=None, q11=None, q12=0.0, q13=5.0, base_xyz=(0.0, 0.0, 0.0)
+):
     """Paper coordinates with the base upright (q4 = q6 = 0, q5 = -pi/2).
 
     If q10/q11 are None the rope is made to hang vertically (z12 = -z0) via

@@ -55,6 +55,7 @@ def samples():
 # Kinematics
 # --------------------------------------------------------------------------
 
+
 def test_fk_shapes_and_rigid_transforms(samples):
     for qp, _ in samples:
         T = naive.paper_fk(qp)
@@ -148,6 +149,7 @@ def test_analytic_jacobian_mass_matrix_matches_fd(samples):
 # Dynamics in paper coordinates
 # --------------------------------------------------------------------------
 
+
 def test_mass_matrix_symmetric_positive_definite():
     rng = np.random.default_rng(0)
     for _ in range(20):
@@ -158,8 +160,7 @@ def test_mass_matrix_symmetric_positive_definite():
         assert np.linalg.eigvalsh(M).min() > 1.0
         # the translational block is the total mass times identity
         Jv_rows = M[0:3, 0:3]
-        np.testing.assert_allclose(np.sort(np.linalg.eigvalsh(Jv_rows)),
-                                   [naive.total_mass(PAYLOAD)] * 3, rtol=1e-12)
+        np.testing.assert_allclose(np.sort(np.linalg.eigvalsh(Jv_rows)), [naive.total_mass(PAYLOAD)] * 3, rtol=1e-12)
 
 
 def test_gravity_term_matches_analytic(samples):
@@ -202,10 +203,14 @@ def test_power_balance(samples):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("gravity, vscale, t_end", [
-    (naive.GRAVITY, 1.0, 1.0),          # free fall + relative motion
-    (np.zeros(3), 3.0, 0.5),            # pure inertial coupling (Coriolis only)
-], ids=["gravity", "zero_g"])
+@pytest.mark.parametrize(
+    "gravity, vscale, t_end",
+    [
+        (naive.GRAVITY, 1.0, 1.0),  # free fall + relative motion
+        (np.zeros(3), 3.0, 0.5),  # pure inertial coupling (Coriolis only)
+    ],
+    ids=["gravity", "zero_g"],
+)
 def test_energy_conservation_paper_equations(gravity, vscale, t_end):
     """Integrate M_p qdd = -b_p (floating base, no ground) with DOP853,
     rtol 1e-10; total energy must be conserved."""
@@ -216,11 +221,17 @@ def test_energy_conservation_paper_equations(gravity, vscale, t_end):
     qdp0 = random_qdp(rng, vscale)
 
     def rhs(t, y):
-        return np.concatenate(
-            [y[13:], naive.paper_forward_dynamics(y[:13], y[13:], PAYLOAD, gravity=gravity)])
+        return np.concatenate([y[13:], naive.paper_forward_dynamics(y[:13], y[13:], PAYLOAD, gravity=gravity)])
 
-    sol = solve_ivp(rhs, (0.0, t_end), np.concatenate([qp0, qdp0]), method="DOP853",
-                    rtol=1e-10, atol=1e-10, t_eval=np.linspace(0, t_end, 11))
+    sol = solve_ivp(
+        rhs,
+        (0.0, t_end),
+        np.concatenate([qp0, qdp0]),
+        method="DOP853",
+        rtol=1e-10,
+        atol=1e-10,
+        t_eval=np.linspace(0, t_end, 11),
+    )
     assert sol.success
     T0 = naive.kinetic_energy(qp0, qdp0, PAYLOAD)
     V0 = naive.potential_energy(qp0, PAYLOAD, gravity=gravity)
@@ -236,6 +247,7 @@ def test_energy_conservation_paper_equations(gravity, vscale, t_end):
 # Change of velocity coordinates
 # --------------------------------------------------------------------------
 
+
 def test_ours_mass_matrix_spd_and_energy_invariant(samples):
     for qp, qdp in samples:
         q, v, M_ours, b_ours = naive.ours_mass_and_bias_from_paper(qp, qdp, PAYLOAD)
@@ -247,8 +259,9 @@ def test_ours_mass_matrix_spd_and_energy_invariant(samples):
         To = 0.5 * v @ M_ours @ v
         assert abs(To - Tp) <= 1e-10 * Tp
         # in our coordinates the base translational block is m_total * I
-        np.testing.assert_allclose(M_ours[0:3, 0:3], naive.total_mass(PAYLOAD) * np.eye(3),
-                                   atol=1e-8 * naive.total_mass(PAYLOAD))
+        np.testing.assert_allclose(
+            M_ours[0:3, 0:3], naive.total_mass(PAYLOAD) * np.eye(3), atol=1e-8 * naive.total_mass(PAYLOAD)
+        )
 
 
 def test_ours_bias_against_time_derivative_of_v(samples):
@@ -277,7 +290,7 @@ def test_ours_bias_gravity_only():
     T6 = naive.paper_fk(qp)[6]
     R = T6[:3, :3]
     m = naive.total_mass(PAYLOAD)
-    F = -m * R.T @ naive.GRAVITY     # minus gravity force, frame 6
+    F = -m * R.T @ naive.GRAVITY  # minus gravity force, frame 6
     r = R.T @ (naive.system_com_world(qp, PAYLOAD) - T6[:3, 3])
     np.testing.assert_allclose(b_ours[0:3], F, rtol=1e-8, atol=1e-9 * m * 9.81)
     np.testing.assert_allclose(b_ours[3:6], np.cross(r, F), atol=1e-8 * m * 9.81 * 10)

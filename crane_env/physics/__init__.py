@@ -5,7 +5,7 @@ algorithms in :mod:`.dynamics`, :mod:`.contacts`, :mod:`.integrator`, :mod:`.out
 Python-level :class:`Simulator` in :mod:`.simulator`.
 """
 
-from crane_env.physics.model import CraneModel, Ground, Gravity, LuGre, Support, pack, reference
+from crane_env.physics.model import CraneModel, Gravity, Ground, LuGre, Support, pack, reference
 from crane_env.physics.simulator import Simulator, Stability
 
 __all__ = ["CraneModel", "Ground", "Gravity", "LuGre", "Support", "Simulator", "Stability", "pack", "reference"]

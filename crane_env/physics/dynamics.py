@@ -191,9 +191,24 @@ def spatial_inertias(prm, payload, w):
             continue
         Rb = w.R[bi]
         # world CoG
-        cx = w.p[bi, 0] + Rb[0, 0] * prm.body_com[bi, 0] + Rb[0, 1] * prm.body_com[bi, 1] + Rb[0, 2] * prm.body_com[bi, 2]
-        cy = w.p[bi, 1] + Rb[1, 0] * prm.body_com[bi, 0] + Rb[1, 1] * prm.body_com[bi, 1] + Rb[1, 2] * prm.body_com[bi, 2]
-        cz = w.p[bi, 2] + Rb[2, 0] * prm.body_com[bi, 0] + Rb[2, 1] * prm.body_com[bi, 1] + Rb[2, 2] * prm.body_com[bi, 2]
+        cx = (
+            w.p[bi, 0]
+            + Rb[0, 0] * prm.body_com[bi, 0]
+            + Rb[0, 1] * prm.body_com[bi, 1]
+            + Rb[0, 2] * prm.body_com[bi, 2]
+        )
+        cy = (
+            w.p[bi, 1]
+            + Rb[1, 0] * prm.body_com[bi, 0]
+            + Rb[1, 1] * prm.body_com[bi, 1]
+            + Rb[1, 2] * prm.body_com[bi, 2]
+        )
+        cz = (
+            w.p[bi, 2]
+            + Rb[2, 0] * prm.body_com[bi, 0]
+            + Rb[2, 1] * prm.body_com[bi, 1]
+            + Rb[2, 2] * prm.body_com[bi, 2]
+        )
         Il = prm.body_inertia[bi]
         # Iw = R Il R^T
         for r in range(3):

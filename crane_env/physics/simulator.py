@@ -23,7 +23,6 @@ from crane_env.physics.dynamics import (
     kinematics,
     make_work,
     rnea,
-    spatial_inertias,
 )
 from crane_env.physics.integrator import advance, evaluate, integrate_q, mechanical_energy
 from crane_env.physics.model import N_SUPPORTS, CraneModel, Ground, pack, reference
@@ -247,7 +246,8 @@ class Simulator:
         scale = np.array([mg, mg * 3.0, mg * 3.0])
         u[0] = -1.5 * mg / k_active  # start with every support compressed
         converged = False
-        for _outer in range(3):
+        lg = self.params.lugre
+        for _outer in range(6):
             converged = False
             for _ in range(40):
                 apply(u)
@@ -274,31 +274,25 @@ class Simulator:
                     step *= 0.5
                 u = u + step
             apply(u)
-            # horizontal load carried by friction
-            evaluate(self.params, self.cfg, x, self.drive, self.work, self.out)
+            # horizontal load left for friction: raise the common bristle deflection by it
+            H = self._world_residual()[0:2]
             fn = self.out[L.FN][:N_SUPPORTS]
-            res = self._world_residual()
-            H = res[0:2]  # net horizontal force the friction must cancel
-            lg = self.params.lugre
             tot = float(np.sum(fn))
             if tot <= 0:
                 raise RuntimeError("settle: the crane touches no support")
-            zcommon = np.zeros(2)
-            for a in range(2):
-                s0 = float(np.mean(lg[:N_SUPPORTS, a, 2]))
-                zcommon[a] = H[a] / (s0 * tot) if tot > 0 else 0.0
+            if np.all(np.abs(H) < 1e-9 * mg):
+                break
             z = x[L.Z].reshape(L.NC, 2)
-            z[:] = 0.0
             for i in range(N_SUPPORTS):
                 if fn[i] > 0:
-                    z[i] = zcommon
-                    if np.any(np.abs(zcommon) > lg[i, :, 0] / lg[i, :, 2]):
+                    z[i] += H / (lg[i, :, 2] * tot)
+                    if np.any(np.abs(z[i]) > lg[i, :, 0] / lg[i, :, 2]):
                         raise ValueError(
                             "settle: the site slope needs more friction than mu_s can give "
-                            f"(bristle {zcommon} m > mu_s / sigma_0); the crane would slide"
+                            f"(bristle {z[i]} m > mu_s / sigma_0); the crane would slide"
                         )
-            if np.linalg.norm(H) == 0.0:
-                break
+                else:
+                    z[i] = 0.0
         self.settled = converged
 
     def _hold_pose(self) -> None:

@@ -1,0 +1,86 @@
+"""M(q) and the bias C + G (eq. 1) against an independent Lagrangian reference (tests/naive.py)."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, os.path.dirname(__file__))
+import naive  # noqa: E402
+
+from crane_env.physics import pack, reference  # noqa: E402
+from crane_env.physics.dynamics import crba, kinematics, make_work, rnea, spatial_inertias  # noqa: E402
+
+
+def _random_paper_state(rng):
+    qp = rng.uniform(-1.0, 1.0, 13)
+    qp[4] = -np.pi / 2 + rng.uniform(-1.0, 1.0)  # away from the Euler lock
+    qp[6] = rng.uniform(-np.pi, np.pi)
+    qp[7] = np.pi / 2 + rng.uniform(0.0, 1.3)
+    qp[8] = rng.uniform(9.5, 19.0)
+    qp[10] = rng.uniform(0.4, np.pi - 0.4)  # rope away from the boom axis (q10/q12 lock)
+    qp[12] = rng.uniform(1.0, 20.0)
+    return qp, rng.normal(size=13) * 0.7
+
+
+def _ours(prm, w, q, v, payload):
+    kinematics(prm, q, w)
+    spatial_inertias(prm, payload, w)
+    crba(w)
+    b = np.zeros(13)
+    rnea(prm, v, np.zeros(13), True, w, b)
+    return w.M.copy(), b
+
+
+def test_mass_matrix_symmetric_positive_definite(rng):
+    prm, w = pack(reference()), make_work()
+    for _ in range(50):
+        qp, qdp = _random_paper_state(rng)
+        q, v = naive.paper_to_ours(qp, qdp)
+        M, _ = _ours(prm, w, q, v, rng.uniform(0, 6000))
+        assert np.array_equal(M, M.T)
+        assert np.linalg.eigvalsh(M).min() > 1.0  # kg or kg m^2
+
+
+@pytest.mark.parametrize("payload", [0.0, 3500.0])
+def test_mass_matrix_and_bias_match_lagrangian_reference(rng, payload):
+    prm, w = pack(reference()), make_work()
+    for _ in range(4):
+        qp, qdp = _random_paper_state(rng)
+        q, v, M_ref, b_ref = naive.ours_mass_and_bias_from_paper(qp, qdp, payload)
+        M, b = _ours(prm, w, q, v, payload)
+        errM = np.abs(M - M_ref).max() / np.abs(M_ref).max()
+        errb = np.abs(b - b_ref).max() / np.abs(b_ref).max()
+        assert errM < 1e-10, f"M differs from the Lagrangian reference by {errM:.2e} (relative)"
+        assert errb < 1e-7, f"bias differs from the Lagrangian reference by {errb:.2e} (relative)"
+
+
+def test_rnea_with_acceleration_equals_M_qdd_plus_bias(rng):
+    prm, w = pack(reference()), make_work()
+    qp, qdp = _random_paper_state(rng)
+    q, v = naive.paper_to_ours(qp, qdp)
+    M, b = _ours(prm, w, q, v, 1000.0)
+    qdd = rng.normal(size=13)
+    tau = np.zeros(13)
+    rnea(prm, v, qdd, True, w, tau)
+    np.testing.assert_allclose(tau, M @ qdd + b, rtol=1e-10, atol=1e-6)
+
+
+def test_dh_chain_boom_tip_position():
+    """reference-crane.md: q8 = pi/2 + 40 deg, q9 = 14 m puts the tip at (-12.235, 0, 9.849) in frame 6."""
+    prm, w = pack(reference()), make_work()
+    q = np.zeros(14)
+    q[3] = 1.0
+    q[7:14] = [0.0, np.pi / 2 + np.radians(40), 14.0, 0.5, 1.0, 0.0, 5.0]
+    kinematics(prm, q, w)
+    np.testing.assert_allclose(w.p[3], [-12.235, 0.0, 9.849], atol=1e-3)
+
+
+def test_physics_core_imports_no_gymnasium_or_matplotlib():
+    code = (
+        "import sys, crane_env.physics; print(any(m.split('.')[0] in ('gymnasium', 'matplotlib') for m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

@@ -1,0 +1,87 @@
+"""Model parameters: validated at construction, ValueError naming the field."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from crane_env.physics import Gravity, Ground, LuGre, Simulator, pack, reference
+from crane_env.physics.model import Body, IdealDrive, Support
+
+
+def test_reference_builds_and_packs_read_only():
+    m = reference()
+    p = pack(m)
+    assert p.body_mass.sum() == pytest.approx(12000 + 4000 + 2400 + 1600 + 790)
+    assert p.sup_kc[0, 0] == 20e6 and p.sup_kc[4, 1] == 7.5e4
+    with pytest.raises(ValueError):
+        p.body_mass[0] = 1.0  # read-only
+
+
+@pytest.mark.parametrize(
+    "make, field",
+    [
+        (lambda: Body("x", 7, -1.0, (0, 0, 0), (1, 1, 1)), "mass"),
+        (lambda: Body("x", 7, 10.0, (0, 0, 0), (1, -1, 1)), "inertia"),
+        (lambda: Body("x", 7, 10.0, (0, 0, 0), (1, 1, 5)), "triangle"),
+        (lambda: Body("x", 7, 10.0, (0, math.nan, 0), (1, 1, 1)), "com"),
+        (lambda: LuGre(mu_s=0.5, mu_c=0.7), "mu_c"),
+        (lambda: LuGre(sigma_0=math.nan), "sigma_0"),
+        (lambda: LuGre(v_s=0.0), "v_s"),
+        (lambda: Ground(compliance=-1e-7), "compliance"),
+        (lambda: Ground(failure_time=math.nan), "failure_time"),
+        (lambda: Ground(bearing_capacity=0.0), "bearing_capacity"),
+        (lambda: Gravity(slope=math.radians(45)), "slope"),
+        (lambda: Gravity(g=-9.81), "g"),
+        (lambda: IdealDrive(kp=(1, 1, -1, 1)), "kp"),
+        (lambda: Support("s", "a", "outrigger", (0, 0, 0), k=-5.0, c=1.0, pad_area=1.0), "k"),
+        (lambda: Support("s", "a", "skid", (0, 0, 0), k=5.0, c=1.0, pad_area=1.0), "kind"),
+        (lambda: reference().replace(dt=0.5), "dt"),
+        (lambda: reference().replace(grounds=(Ground(),) * 3), "grounds"),
+    ],
+)
+def test_bad_parameters_raise_value_error_naming_the_field(make, field):
+    with pytest.raises(ValueError, match=field):
+        make()
+
+
+def test_with_friction_and_ground_replace_validated_copies():
+    m = reference()
+    low = m.with_friction(0.08, 0.03, which="wheels")
+    assert low.supports[4].friction_x.mu_c == 0.03 and low.supports[0].friction_x.mu_c == 0.7
+    assert m.supports[4].friction_x.mu_c == 0.7  # original untouched (frozen)
+    with pytest.raises(ValueError, match="mu_c"):
+        m.with_friction(0.05, 0.1)
+    f = m.with_ground(0, Ground.failing(3.0))
+    assert f.grounds[0].failure_time == 3.0 and math.isinf(m.grounds[0].failure_time)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        m.dt = 0.1
+
+
+@pytest.mark.parametrize(
+    "kw, field",
+    [
+        (dict(payload=-5.0), "payload"),
+        (dict(payload=math.nan), "payload"),
+        (dict(telescope=25.0), "telescope"),
+        (dict(elevation=math.radians(85)), "elevation"),
+        (dict(rope=0.1), "rope"),
+        (dict(mode="tracks"), "mode"),
+    ],
+)
+def test_reset_rejects_bad_pose(kw, field):
+    sim = Simulator()
+    with pytest.raises(ValueError, match=field):
+        sim.reset(**kw)
+
+
+def test_advance_rejects_bad_duration_and_commands():
+    sim = Simulator()
+    with pytest.raises(ValueError, match="duration"):
+        sim.advance(math.nan)
+    with pytest.raises(ValueError, match="rates"):
+        sim.command_ideal(rates=(0.0, math.inf, 0.0, 0.0))
+    with pytest.raises(ValueError, match="grounds"):
+        sim.set_ground([Ground()] * 7)
+    assert np.all(np.isfinite(sim.get_state()[:53]))
