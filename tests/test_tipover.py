@@ -1,0 +1,128 @@
+"""Tip-over behaviour: static limit, full overturn, ground failure, dropping the load, rope."""
+
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, os.path.dirname(__file__))
+import naive  # noqa: E402
+
+from crane_env.physics import Ground, Simulator  # noqa: E402
+
+DEG = math.pi / 180
+
+
+def _critical_payload_over_rear(elevation, telescope):
+    """Hand moment balance about the rear outrigger edge c-d (x6 = -3.4 m) for the boom over the
+    rear (q7 = 0), upright rigid base, rope plumb: the payload that puts the weight's line on
+    the edge. Positions from the independent DH reference (tests/naive.py)."""
+    qp = naive.upright_qp(q7=0.0, q8=math.pi / 2 + elevation, q9=telescope, q13=4.0)
+    T6 = naive.paper_fk(qp)[6]
+    com = naive.body_com_world(qp, 0.0)
+    x6 = {f: (np.linalg.inv(T6) @ np.append(c, 1.0))[0] for f, c in com.items()}
+    masses = {b["frame"]: b["mass"] for b in naive.REFERENCE_BODIES}
+    edge = -3.4
+    moment = sum(masses[f] * (x6[f] - edge) for f in masses)  # > 0 restoring (inside)
+    return moment / -(x6[13] - edge)
+
+
+@pytest.mark.parametrize("factor, tips", [(0.9, False), (1.1, True)])
+def test_static_tipping_limit(factor, tips):
+    el, tel = 40 * DEG, 14.0
+    crit = _critical_payload_over_rear(el, tel)
+    assert 1000 < crit < 4000
+    sim = Simulator()
+    sim.reset(swing=0.0, elevation=el, telescope=tel, rope=4.0, payload=factor * crit)
+    assert sim.settled is (not tips)
+    peak = 0.0
+    for _ in range(80):
+        sim.advance(0.1)
+        peak = max(peak, sim.tilt)
+    assert sim.status == 0
+    if tips:
+        assert peak > 25 * DEG, f"peak tilt {peak / DEG:.2f} deg: it should overturn"
+    else:
+        assert peak < 0.5 * DEG, f"peak tilt {peak / DEG:.2f} deg: it should stand"
+        assert sim.stability().margin > 0.02
+
+
+def test_complete_overturn_to_the_side_stays_finite():
+    sim = Simulator()
+    sim.reset(swing=-135 * DEG, elevation=math.acos(12.49 / 15.5), telescope=15.5, rope=3.0, payload=5000.0)
+    tilts = []
+    for _ in range(100):
+        assert sim.advance(0.1) == 0
+        assert np.all(np.isfinite(sim.get_state()[:53]))
+        tilts.append(sim.tilt)
+    assert max(tilts) > 60 * DEG and abs(tilts[-1] - tilts[-10]) < 0.5 * DEG  # lying on its side
+    roll, pitch, _ = sim.base_rpy
+    assert roll < -60 * DEG and abs(pitch) < 15 * DEG  # over the left side (edge a-c)
+    assert np.all(np.isfinite(sim.q))
+
+
+def test_ground_failure_under_an_outrigger_transfers_its_load_to_the_wheels():
+    grounds = [Ground()] * 8
+    grounds[0] = Ground.failing(1.0)  # a: front left
+    sim = Simulator()
+    sim.reset(swing=-150 * DEG, elevation=50 * DEG, telescope=11.0, rope=3.0, payload=500.0, grounds=grounds)
+    assert sim.settled
+    F0 = sim.support_forces
+    assert F0[0] > 0 and np.all(F0[4:] == 0)
+    sim.advance(6.0)
+    F = sim.support_forces
+    assert F[0] == 0.0, "the failed pad still carries load"
+    assert F[4] > 0.3 * F0[0], f"front-left wheel carries {F[4]:.0f} N"
+    assert sim.tilt < 5 * DEG and sim.ground_displacement[0] < -0.35
+
+
+def test_dropping_the_load_while_tipping_lets_the_crane_roll_back():
+    grounds = [Ground()] * 8
+    grounds[0] = Ground.failing(1.0)
+    sim = Simulator()
+    sim.reset(swing=-135 * DEG, elevation=35 * DEG, telescope=14.0, rope=3.0, payload=3000.0, grounds=grounds)
+    assert sim.settled
+    while sim.tilt < 12 * DEG and sim.t < 15:
+        sim.advance(0.05)
+    assert sim.tilt >= 12 * DEG, "the scenario should tip after the failure"
+    sim.drop_load()
+    assert sim.payload == 0.0
+    sim.advance(6.0)
+    assert sim.tilt < 8 * DEG, f"tilt after the drop {sim.tilt / DEG:.1f} deg"
+    F = sim.support_forces
+    # rests on the front-left wheel e, c and the right-hand side (b and/or wheel f)
+    assert F[0] == 0 and F[4] > 0 and F[2] > 0 and F[1] + F[5] > 0, F
+
+
+def test_slack_rope_never_pushes_and_load_rests_on_the_ground():
+    sim = Simulator()
+    sim.reset(swing=math.pi, elevation=30 * DEG, telescope=9.5, rope=5.0, payload=2000.0)
+    h = sim.hook_position[2]
+    assert h > 1.0
+    # pay the rope out faster than the hook can fall onto the ground: rope goes slack
+    sim.command_ideal(rates=(0.0, 0.0, 0.0, 1.0))
+    for _ in range(40):
+        sim.advance(0.1)
+        assert sim.rope_tension >= 0.0
+    assert sim.load_ground_force > 0.8 * (790 + 2000) * 9.81, "the load should rest on the ground"
+    assert sim.rope_tension == 0.0 and sim.hook_position[2] < 0.05
+
+
+def test_stability_margin_and_force_angle():
+    sim = Simulator()
+    sim.reset(swing=math.pi, elevation=60 * DEG, telescope=10.0, rope=3.0, payload=0.0)
+    st = sim.stability()
+    assert st.polygon and len(st.polygon) >= 3 and st.margin > 0.5 and st.force_angle > 0
+    light = st
+    sim.reset(
+        swing=0.0,
+        elevation=40 * DEG,
+        telescope=14.0,
+        rope=4.0,
+        payload=0.97 * _critical_payload_over_rear(40 * DEG, 14.0),
+    )
+    st = sim.stability()
+    assert 0 <= st.margin < light.margin and st.margin < 0.2
+    assert 0 < st.force_angle < light.force_angle
