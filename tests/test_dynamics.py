@@ -31,7 +31,7 @@ def _ours(prm, w, q, v, payload):
     crba(w)
     b = np.zeros(13)
     rnea(prm, v, np.zeros(13), True, w, b)
-    return w.M.copy(), b
+    return w.M[:13, :13].copy(), b
 
 
 def test_mass_matrix_symmetric_positive_definite(rng):

@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 
 from crane_env.physics._jit import njit
-from crane_env.physics.layout import NB, NC, NV
+from crane_env.physics.layout import NB, NC, NV, NVE
 
 
 class Work(NamedTuple):
@@ -42,21 +42,23 @@ class Work(NamedTuple):
     Sm: np.ndarray  # (13, 6) motion subspace columns, world spatial
     Ib: np.ndarray  # (8, 6, 6) body spatial inertias, world
     Ic: np.ndarray  # (8, 6, 6) composite inertias
-    M: np.ndarray  # (13, 13)
-    A: np.ndarray  # (13, 13) iteration matrix M + dt D + dt^2 K
-    b: np.ndarray  # (13,) bias
-    rhs: np.ndarray  # (13,)
+    M: np.ndarray  # (14, 14): M(q) of eq. 1 (13, 13) plus the winch drum's mass
+    A: np.ndarray  # (14, 14) iteration matrix M + dt D + dt^2 K (+ hydraulic stiffness)
+    b: np.ndarray  # (14,) bias
+    rhs: np.ndarray  # (14,)
     Vb: np.ndarray  # (8, 6) body spatial velocities
     Ab: np.ndarray  # (8, 6) body spatial accelerations
     Fb: np.ndarray  # (8, 6) body spatial forces
     Jc: np.ndarray  # (9, 3, 13) point Jacobian of each contact
-    Qc: np.ndarray  # (13,) generalized external force
-    D: np.ndarray  # (13, 13) -d(force)/d(v)
-    K: np.ndarray  # (13, 13) -d(force)/d(q), velocity coordinates
+    Qc: np.ndarray  # (14,) generalized external and drive force
+    D: np.ndarray  # (14, 14) -d(force)/d(v)
+    K: np.ndarray  # (14, 14) -d(force)/d(q), velocity coordinates
     cpos: np.ndarray  # (9, 3) contact points, world
     cvel: np.ndarray  # (9, 3) contact point velocities
-    tmp: np.ndarray  # (13,) scratch
-    dv: np.ndarray  # (13,)
+    tmp: np.ndarray  # (14,) scratch
+    dv: np.ndarray  # (14,)
+    vel: np.ndarray  # (14,) solver velocity: v and the drum rate
+    hc: np.ndarray  # (8, 4) per chamber: dt / (1 - dt g_P), g, beta/V, dQ/dP (hydraulics)
 
 
 def make_work() -> Work:
@@ -67,21 +69,23 @@ def make_work() -> Work:
         np.zeros((NV, 6)),
         np.zeros((NB, 6, 6)),
         np.zeros((NB, 6, 6)),
-        np.zeros((NV, NV)),
-        np.zeros((NV, NV)),
-        np.zeros(NV),
-        np.zeros(NV),
+        np.zeros((NVE, NVE)),
+        np.zeros((NVE, NVE)),
+        np.zeros(NVE),
+        np.zeros(NVE),
         np.zeros((NB, 6)),
         np.zeros((NB, 6)),
         np.zeros((NB, 6)),
         np.zeros((NC, 3, NV)),
-        np.zeros(NV),
-        np.zeros((NV, NV)),
-        np.zeros((NV, NV)),
+        np.zeros(NVE),
+        np.zeros((NVE, NVE)),
+        np.zeros((NVE, NVE)),
         np.zeros((NC, 3)),
         np.zeros((NC, 3)),
-        np.zeros(NV),
-        np.zeros(NV),
+        np.zeros(NVE),
+        np.zeros(NVE),
+        np.zeros(NVE),
+        np.zeros((8, 4)),
     )
 
 
@@ -246,7 +250,8 @@ def spatial_inertias(prm, payload, w):
 
 @njit
 def crba(w):
-    """Composite-rigid-body algorithm (Featherstone 2008, ch. 6): the full symmetric M (13, 13).
+    """Composite-rigid-body algorithm (Featherstone 2008, ch. 6): the full symmetric M (13, 13)
+    into w.M[:13, :13] (the drum row/column is the drive's business).
 
     Needs ``kinematics`` and ``spatial_inertias`` first. M_ij = S_i^T Ic[body(max(i, j))] S_j.
     """

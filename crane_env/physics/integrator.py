@@ -43,6 +43,15 @@ from crane_env.physics.dynamics import (
     rnea,
     spatial_inertias,
 )
+from crane_env.physics.hydraulics import (
+    H_DRUM_M,
+    H_ROPE_C,
+    H_ROPE_K,
+    hydraulic_forces,
+    hydraulic_implicit,
+    hydraulic_rates,
+    hydraulic_update,
+)
 from crane_env.physics.layout import (
     IFN,
     IGY,
@@ -52,6 +61,7 @@ from crane_env.physics.layout import (
     NC,
     NS,
     NV,
+    NVE,
     NX,
     PAYLOAD,
     ROPE_TENSION,
@@ -77,6 +87,9 @@ def drive_forces(prm, x, drive, tref, w, out, implicit):
     out[ROPE_TENSION] = 0.0
     for m in range(4):
         out[ITAU + m] = 0.0
+    if drive[0] == 2.0:
+        _rope(prm, x, w, out, implicit)
+        return
     if drive[0] != 1.0:
         return
     for m in range(4):
@@ -97,13 +110,53 @@ def drive_forces(prm, x, drive, tref, w, out, implicit):
 
 
 @njit
+def _rope(prm, x, w, out, implicit):
+    """Hydraulic mode: elastic, tension-only rope between the drum (paid-out length L_d) and
+    the hook (q13): T = k (q13 - L_d) + c (qd13 - dL_d/dt) while positive, else slack."""
+    k = prm.hyd[H_ROPE_K]
+    c = prm.hyd[H_ROPE_C]
+    stretch = x[13] - x[76]
+    if stretch <= 0.0:
+        return
+    T = k * stretch + c * (x[26] - x[77])
+    if T <= 0.0:
+        return
+    w.Qc[12] -= T
+    w.Qc[13] += T
+    out[ROPE_TENSION] = T
+    if implicit:
+        for a, b, s in ((12, 12, 1.0), (13, 13, 1.0), (12, 13, -1.0), (13, 12, -1.0)):
+            w.D[a, b] += s * c
+            w.K[a, b] += s * k
+
+
+@njit
 def _clear(w):
-    for i in range(NV):
+    for i in range(NVE):
         w.Qc[i] = 0.0
         w.dv[i] = 0.0
-        for j in range(NV):
+        for j in range(NVE):
             w.D[i, j] = 0.0
             w.K[i, j] = 0.0
+
+
+@njit
+def _drive_inertia(prm, x, drive, w):
+    """The drum's mass (hydraulic mode) or a unit placeholder, and the swing motor's inertia
+    reflected through its gear (n^2 J_m) on q7."""
+    w.b[13] = 0.0
+    for i in range(13):
+        w.M[i, 13] = 0.0
+        w.M[13, i] = 0.0
+    for i in range(13):
+        w.vel[i] = x[14 + i]
+    if drive[0] == 2.0:
+        w.M[13, 13] = prm.hyd[H_DRUM_M]
+        w.M[6, 6] += prm.hyd[48 + 5]
+        w.vel[13] = x[77]
+    else:
+        w.M[13, 13] = 1.0
+        w.vel[13] = 0.0
 
 
 @njit
@@ -169,29 +222,42 @@ def step(prm, cfg, x, drive, w, out, dt):
     t = x[T]
     q = x[0:14]
     v = x[14:27]
-    # 1. kinematics, inertias
+    # 1. kinematics, inertias, M and bias (eq. 1)
     kinematics(prm, q, w)
     spatial_inertias(prm, x[PAYLOAD], w)
     crba(w)
-    rnea(prm, v, w.dv, True, w, w.b)  # w.dv is zero here: bias C + G
     _clear(w)
-    # 2. supports, friction, ground (eqs. 2-8), 3. drive
+    rnea(prm, v, w.dv, True, w, w.b)  # w.dv is zero here: bias C + G
+    _drive_inertia(prm, x, drive, w)
+    vel = w.vel
+    # 2. supports, friction, ground (eqs. 2-8), 3. drive forces (servo or rope)
     contact_forces(prm, x, cfg, t, w, out, dt, True)
     drive_forces(prm, x, drive, t + dt, w, out, True)
+    hydraulic = drive[0] == 2.0
+    if hydraulic:  # eqs. 9-21
+        ep, ed, ew = hydraulic_forces(prm.hyd, x, w, out, dt)
+        x[82] += dt * ep
+        x[83] += dt * ed
+        x[84] += dt * ew
     # 4. dynamics, linearly implicit: (M + dt D + dt^2 K) dv = dt (f - b - dt K v)
-    for i in range(NV):
+    for i in range(NVE):
         s = w.Qc[i] - w.b[i]
-        for j in range(NV):
-            s -= dt * w.K[i, j] * v[j]
+        for j in range(NVE):
+            s -= dt * w.K[i, j] * vel[j]
             w.A[i, j] = w.M[i, j] + dt * w.D[i, j] + dt * dt * w.K[i, j]
         w.rhs[i] = dt * s
+    if hydraulic:  # the pressures' implicit increments, eliminated into the velocity system
+        hydraulic_implicit(w, dt)
     if not cholesky_solve(w.A, w.rhs, w.dv):
         out[STATUS] = STATUS_SINGULAR
         return STATUS_SINGULAR
-    # 5. integrate (keep a copy to restore on failure: q, v live in x)
+    # 5. integrate
     for i in range(NV):
-        w.tmp[i] = v[i]
         v[i] += w.dv[i]
+    if hydraulic:
+        x[77] += w.dv[13]
+        x[76] += dt * x[77]
+        hydraulic_update(prm.hyd, x, drive, w, dt)
     integrate_q(x, dt)
     update_bristles(prm, x, out, w, dt)
     update_ground(prm, x, out, w, t, dt)
@@ -211,8 +277,11 @@ def evaluate(prm, cfg, x, drive, w, out):
     kinematics(prm, q, w)
     spatial_inertias(prm, x[PAYLOAD], w)
     _clear(w)
+    _drive_inertia(prm, x, drive, w)
     contact_forces(prm, x, cfg, x[T], w, out, 0.0, False)
     drive_forces(prm, x, drive, x[T], w, out, False)
+    if drive[0] == 2.0:
+        hydraulic_forces(prm.hyd, x, w, out, 0.0)
 
 
 @njit
@@ -249,18 +318,29 @@ def derivatives(prm, cfg, x, drive, w, out, xdot):
     kinematics(prm, q, w)
     spatial_inertias(prm, x[PAYLOAD], w)
     crba(w)
-    rnea(prm, v, w.dv, True, w, w.b)
     _clear(w)
+    rnea(prm, v, w.dv, True, w, w.b)
+    _drive_inertia(prm, x, drive, w)
     contact_forces(prm, x, cfg, t, w, out, 0.0, False)
     drive_forces(prm, x, drive, t, w, out, False)
-    for i in range(NV):
+    hydraulic = drive[0] == 2.0
+    if hydraulic:
+        ep, ed, ew = hydraulic_forces(prm.hyd, x, w, out, 0.0)
+        xdot[82] = ep
+        xdot[83] = ed
+        xdot[84] = ew
+        hydraulic_rates(prm.hyd, x, drive, w, xdot)
+    for i in range(NVE):
         w.rhs[i] = w.Qc[i] - w.b[i]
-        for j in range(NV):
+        for j in range(NVE):
             w.A[i, j] = w.M[i, j]
     if not cholesky_solve(w.A, w.rhs, w.dv):
         for i in range(NX):
             xdot[i] = math.nan
         return
+    if hydraulic:
+        xdot[76] = x[77]
+        xdot[77] = w.dv[13]
     R0 = w.R[0]
     for r in range(3):
         xdot[r] = R0[r, 0] * v[0] + R0[r, 1] * v[1] + R0[r, 2] * v[2]

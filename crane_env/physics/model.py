@@ -28,6 +28,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from crane_env.physics.hydraulics import Hydraulics, pack_hydraulics
+
 __all__ = [
     "DHRow",
     "Body",
@@ -360,6 +362,7 @@ class CraneModel:
     wheel_gap: float = 0.05  # m, wheels hang this far up when on outriggers
     dt: float = 0.005  # s, default physics step (see integrator.py for why this is safe)
     friction: bool = True  # False: every LuGre force is zero (for energy tests)
+    hydraulics: Hydraulics = field(default_factory=Hydraulics)
 
     def __post_init__(self):
         if len(self.supports) != N_SUPPORTS:
@@ -470,6 +473,7 @@ class Params(NamedTuple):
     ground: np.ndarray  # (8, 8) compliance, creep_time, t_fail, depth, scale, shape, p_max, area
     gravity: np.ndarray  # (3,) m/s^2, world
     servo: np.ndarray  # (4, 2) kp, kd of the ideal drive on q7, q8, q9, q13
+    hyd: np.ndarray  # (NH,) the hydraulic drive, layout in hydraulics.py
 
 
 def _lugre_row(lg: LuGre) -> list[float]:
@@ -517,7 +521,8 @@ def pack(model: CraneModel) -> Params:
         ]
     )
     servo = np.array([model.ideal_drive.kp, model.ideal_drive.kd]).T.copy()
-    p = Params(dh, jtype, mass, com, inertia, sup_pos, kc, lugre, ground, model.gravity.vector(), servo)
+    hyd = pack_hydraulics(model.hydraulics)
+    p = Params(dh, jtype, mass, com, inertia, sup_pos, kc, lugre, ground, model.gravity.vector(), servo, hyd)
     for a in p:
         a.setflags(write=False)
     return p

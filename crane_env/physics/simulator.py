@@ -35,6 +35,9 @@ from crane_env.physics.outputs import (
 )
 
 SUPPORT_MODES = ("outriggers", "wheels")
+DRIVES = ("ideal", "hydraulic", "passive")
+#: lower chamber pressure of a blocked actuator at a settled start, Pa [assumed]
+HOLD_BASE_PRESSURE = 1.0e6
 
 
 @dataclass(frozen=True)
@@ -129,6 +132,7 @@ class Simulator:
         grounds: Sequence[Ground] | None = None,
         yaw: float = 0.0,
         settle: bool = True,
+        drive: str = "ideal",
     ) -> None:
         """Start a new run at t = 0 in the given pose, standing still.
 
@@ -140,8 +144,12 @@ class Simulator:
         states and drive holding forces solved so nothing jumps at t = 0, the rope hanging
         plumb. ``self.settled`` tells whether an equilibrium was found: a pose beyond the
         static tipping limit has none, and the crane then starts from the best attempt and
-        tips. The drive is then the ideal drive holding the pose.
+        tips. ``drive``: "ideal" (PD servo holding the pose, the default), "hydraulic" (valves
+        in neutral, chamber pressures set to hold the static load, the rope stretched by its
+        tension) or "passive" (no joint forces).
         """
+        if drive not in DRIVES:
+            raise ValueError(f"reset: drive must be one of {DRIVES}, got {drive!r}")
         geo = self.model.geometry
         vals = dict(swing=swing, elevation=elevation, telescope=telescope, rope=rope, payload=payload, yaw=yaw)
         for k, v in vals.items():
@@ -183,6 +191,10 @@ class Simulator:
         if settle:
             self._settle()
         self._hold_pose()
+        if drive == "hydraulic":
+            self._hydraulic_hold()
+        elif drive == "passive":
+            self.drive[:] = 0.0
         self._refresh()
 
     def _hang_rope(self) -> None:
@@ -307,6 +319,56 @@ class Simulator:
             d[L.DRIVE_TAUFF.start + m] = -r[6 + k]
         if d[L.DRIVE_TAUFF.stop - 1] > 0.0:
             d[L.DRIVE_TAUFF.stop - 1] = 0.0
+
+    def _hydraulic_hold(self) -> None:
+        """Hydraulic drive holding the settled pose: neutral spools, blocked chambers at the
+        pressures that carry the static joint loads (the lower side at HOLD_BASE_PRESSURE),
+        pump at full flow, the drum holding the rope's tension."""
+        from crane_env.physics import hydraulics as H
+
+        hyd = self.params.hyd
+        x = self.x
+        tau = self.drive[L.DRIVE_TAUFF].copy()  # holding forces on q7, q8, q9, q13
+        tension = max(0.0, -tau[3])
+        x[L.LD] = x[7 + 6] - tension / hyd[H.H_ROPE_K]
+        x[L.LDD] = 0.0
+        x[L.XSP] = 0.0
+        x[L.QP] = hyd[H.H_QMAX]
+        x[L.EN] = 0.0
+        x[L.PS] = hyd[H.H_PE]
+        loads = (tau[0], tau[1], tau[2], tension)  # generalized force the actuator must give
+        for j in range(4):
+            o = H.H_ACT + 6 * j
+            A1, A2 = hyd[o], hyd[o + 1]
+            _, B = H.actuator_kinematics(hyd, x, j)
+            F = loads[j] / B  # actuator force (N) or motor torque / n ... per eq. 16/20
+            if j == 3:
+                F = -tension / B  # drum: B D_m (P1 - P2) = -T
+            pb = HOLD_BASE_PRESSURE
+            if j in (0, 3):
+                dp = F / A1
+                P1, P2 = (pb + dp, pb) if dp >= 0 else (pb, pb - dp)
+            elif F >= 0:
+                P1, P2 = (F + pb * A2) / A1, pb
+            else:
+                P1, P2 = pb, (pb * A1 - F) / A2
+            x[L.PCH.start + 2 * j] = P1
+            x[L.PCH.start + 2 * j + 1] = P2
+        self.drive[:] = 0.0
+        self.drive[L.DRIVE_MODE] = L.DRIVE_HYDRAULIC
+
+    def command_valves(self, voltages: Sequence[float]) -> None:
+        """Set the four valve voltages (swing, boom, telescope, winch), V, held until changed.
+
+        Positive: swing counter-clockwise seen from above, boom up, telescope out, rope in.
+        Values beyond +-10 V are saturated at +-10 V (full stroke); NaN or inf raise ValueError.
+        """
+        u = np.asarray(voltages, dtype=float)
+        if u.shape != (4,) or not np.all(np.isfinite(u)):
+            raise ValueError(f"voltages must be 4 finite values (V), got {voltages!r}")
+        if self.drive[L.DRIVE_MODE] != L.DRIVE_HYDRAULIC:
+            raise ValueError("command_valves needs the hydraulic drive: reset(..., drive='hydraulic')")
+        self.drive[L.DRIVE_VOLTAGE] = np.clip(u, -10.0, 10.0)
 
     # ------------------------------------------------------------------ driving
     def command_ideal(self, rates: Sequence[float] | None = None, targets: Sequence[float] | None = None) -> None:
@@ -472,6 +534,40 @@ class Simulator:
         """Stability margin, force-angle measure, centre of pressure, support polygon."""
         margin, fa, cx, cy, n = stability(self.work.cpos, self.out, self._com, self._hull)
         return Stability(float(margin), float(fa), (float(cx), float(cy)), tuple(int(i) for i in self._hull[:n]))
+
+    # hydraulic outputs (meaningful with drive="hydraulic")
+    @property
+    def spool(self) -> np.ndarray:
+        """Spool positions x_sp of the four valves, normalised stroke (-1..1)."""
+        return self.x[L.XSP].copy()
+
+    @property
+    def chamber_pressures(self) -> np.ndarray:
+        """(P_1, P_2) of swing, boom, telescope, winch, Pa (4, 2)."""
+        return self.x[L.PCH].reshape(4, 2).copy()
+
+    @property
+    def hydraulic(self) -> dict:
+        """Per function (swing, boom, telescope, winch): P_s, Q_i, Q_o, Q_e, X, X_dot; and
+        pump_flow (m^3/s), summing_pressure (Pa), power (W), energies (J)."""
+        o = self.out
+        return {
+            "P_s": o[L.H_PS].copy(),
+            "P_1": self.x[L.PCH][0::2].copy(),
+            "P_2": self.x[L.PCH][1::2].copy(),
+            "x_sp": self.x[L.XSP].copy(),
+            "Q_i": o[L.H_QI].copy(),
+            "Q_o": o[L.H_QO].copy(),
+            "Q_e": o[L.H_QE].copy(),
+            "X": o[L.H_X].copy(),
+            "X_dot": o[L.H_XD].copy(),
+            "pump_flow": float(o[L.H_PUMPQ]),
+            "summing_pressure": float(o[L.H_PSUM]),
+            "power": float(o[L.H_POWER]),
+            "energy_pump": float(self.x[L.EN][0]),
+            "energy_dissipated": float(self.x[L.EN][1]),
+            "energy_actuators": float(self.x[L.EN][2]),
+        }
 
     def energy(self) -> float:
         """Total mechanical energy (kinetic + gravity + contact springs), J."""
