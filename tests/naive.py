@@ -162,6 +162,24 @@ def dh_transform(theta, d, a, alpha):
     )
 
 
+#: Fixed rotation Rx(angle) between frame 9 and joint 10 (0 = the paper's chain). The project
+#: inserts Rx(-pi/2) there so the rope's chart is singular only for a rope along the luff axis
+#: (crane_env.physics.model.ROPE_CHART_ROTATION); set this to compare with it.
+ROPE_PRE_ROTATION_X = 0.0
+
+
+def _rx4(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    T = np.eye(4)
+    T[1:3, 1:3] = [[c, -s], [s, c]]
+    return T
+
+
+def _axis_frame(frames, j):
+    """Frame whose z axis and origin are joint j+1's axis (frame j, or the pre-rotated frame 9)."""
+    return frames[j] @ _rx4(ROPE_PRE_ROTATION_X) if j == 9 else frames[j]
+
+
 def paper_fk(qp):
     """Forward kinematics: list of 14 homogeneous 4x4 arrays T_0^0 .. T_0^13."""
     qp = np.asarray(qp, dtype=float)
@@ -172,7 +190,7 @@ def paper_fk(qp):
             theta = qp[i]
         else:
             d = qp[i]
-        frames.append(frames[-1] @ dh_transform(theta, d, a, alpha))
+        frames.append(_axis_frame(frames, i) @ dh_transform(theta, d, a, alpha))
     return frames
 
 
@@ -213,7 +231,7 @@ def point_jacobian(frames, frame, point_world):
     Jw = np.zeros((3, NQ))
     c = np.asarray(point_world, float)
     for j in range(frame):  # joints 1..frame move this body
-        z = frames[j][:3, 2]
+        z = _axis_frame(frames, j)[:3, 2]
         o = frames[j][:3, 3]
         if DH_TABLE[j][0] == "R":
             r = c - o

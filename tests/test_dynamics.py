@@ -10,8 +10,16 @@ import pytest
 sys.path.insert(0, os.path.dirname(__file__))
 import naive  # noqa: E402
 
+from crane_env.physics.model import ROPE_CHART_ROTATION  # noqa: E402
+
 from crane_env.physics import pack, reference  # noqa: E402
 from crane_env.physics.dynamics import crba, kinematics, make_work, rnea, spatial_inertias  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _rope_chart(monkeypatch):
+    """Compare in the project's rope chart (the fixed Rx before joint 10)."""
+    monkeypatch.setattr(naive, "ROPE_PRE_ROTATION_X", ROPE_CHART_ROTATION)
 
 
 def _random_paper_state(rng):
@@ -20,7 +28,7 @@ def _random_paper_state(rng):
     qp[6] = rng.uniform(-np.pi, np.pi)
     qp[7] = np.pi / 2 + rng.uniform(0.0, 1.3)
     qp[8] = rng.uniform(9.5, 19.0)
-    qp[10] = rng.uniform(0.4, np.pi - 0.4)  # rope away from the boom axis (q10/q12 lock)
+    qp[10] = rng.uniform(0.4, np.pi - 0.4)  # rope away from the chart's lock (q11 = 0, pi)
     qp[12] = rng.uniform(1.0, 20.0)
     return qp, rng.normal(size=13) * 0.7
 

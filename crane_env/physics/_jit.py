@@ -2,11 +2,44 @@
 
 ``fastmath`` stays off: the NaN/Inf checks of the step rely on IEEE semantics. No jitclass and no
 function arguments, so ``cache=True`` works and vector-env workers load from the on-disk cache.
+
+numba keys a cached kernel on its own source file only, so a kernel that inlines a function from
+another module would keep a stale copy after that module changes. ``_invalidate_stale_cache``
+hashes all physics sources at import and clears this package's numba cache when they changed.
 """
+
+import hashlib
+import os
+from pathlib import Path
 
 from numba import njit as _njit
 
 NJIT_OPTIONS = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
+
+
+def _invalidate_stale_cache() -> None:
+    here = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for src in sorted(here.glob("*.py")):
+        digest.update(src.name.encode())
+        digest.update(src.read_bytes())
+    key = digest.hexdigest()
+    cache = Path(os.environ.get("NUMBA_CACHE_DIR", "")) if os.environ.get("NUMBA_CACHE_DIR") else here / "__pycache__"
+    stamp = cache / "crane_env_sources.sha256"
+    try:
+        if stamp.exists() and stamp.read_text() == key:
+            return
+        if cache.exists():
+            for f in cache.rglob("*"):
+                if f.suffix in (".nbi", ".nbc"):
+                    f.unlink(missing_ok=True)
+        cache.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(key)
+    except OSError:  # read-only install or a race with another process: numba copes
+        pass
+
+
+_invalidate_stale_cache()
 
 
 def njit(fn):

@@ -118,7 +118,9 @@ def kinematics(prm, q, w):
     """Forward kinematics of the chain: w.R, w.p (body poses) and w.Sm (motion subspaces).
 
     DH rows of links 7..13 (Table 1): T = Rz(theta) Tz(d) Tx(a) Rx(alpha), the joint variable
-    added to theta (revolute) or d (prismatic); joint k moves about/along z of its parent frame.
+    added to theta (revolute) or d (prismatic); joint k moves about/along z of its parent frame
+    (after the row's fixed pre-rotation Rx(dh[k, 4]), nonzero only for the rope chart at joint
+    10, see model.ROPE_CHART_ROTATION).
     """
     R = w.R
     p = w.p
@@ -143,6 +145,19 @@ def kinematics(prm, q, w):
         e20, e21, e22 = 0.0, sa, ca
         t0, t1, t2 = a * ct, a * st, d
         Rp = R[k]
+        pre = prm.dh[k, 4]
+        if pre != 0.0:
+            # the parent frame turned by Rx(pre): columns y, z mix; written into R[k + 1] first
+            cp, sp = math.cos(pre), math.sin(pre)
+            for r in range(3):
+                y_, z_ = Rp[r, 1], Rp[r, 2]
+                R[k + 1, r, 0] = Rp[r, 0]
+                R[k + 1, r, 1] = cp * y_ + sp * z_
+                R[k + 1, r, 2] = -sp * y_ + cp * z_
+            Rp = w.Ic[7, :3, :3]  # scratch (composites are rebuilt after kinematics)
+            for r in range(3):
+                for c in range(3):
+                    Rp[r, c] = R[k + 1, r, c]
         for r in range(3):
             p[k + 1, r] = p[k, r] + Rp[r, 0] * t0 + Rp[r, 1] * t1 + Rp[r, 2] * t2
             R[k + 1, r, 0] = Rp[r, 0] * e00 + Rp[r, 1] * e10 + Rp[r, 2] * e20

@@ -131,6 +131,31 @@ def _rope(prm, x, w, out, implicit):
 
 
 @njit
+def joint_stops(prm, x, w, implicit):
+    """End stops of the boom (elevation range), telescope (stroke) and rope (shortest length):
+    compression-only spring-dampers on the joint, f = -(k pen + c pen_rate) while positive."""
+    for r in range(3):
+        vi = int(prm.limits[r, 0])
+        qv = x[1 + vi]
+        vv = x[14 + vi]
+        lo, hi, k, c = prm.limits[r, 1], prm.limits[r, 2], prm.limits[r, 3], prm.limits[r, 4]
+        if qv < lo:
+            f = k * (lo - qv) - c * vv
+            if f > 0.0:
+                w.Qc[vi] += f
+                if implicit:
+                    w.D[vi, vi] += c
+                    w.K[vi, vi] += k
+        elif qv > hi:
+            f = -k * (qv - hi) - c * vv
+            if f < 0.0:
+                w.Qc[vi] += f
+                if implicit:
+                    w.D[vi, vi] += c
+                    w.K[vi, vi] += k
+
+
+@njit
 def _clear(w):
     for i in range(NVE):
         w.Qc[i] = 0.0
@@ -232,6 +257,7 @@ def step(prm, cfg, x, drive, w, out, dt):
     vel = w.vel
     # 2. supports, friction, ground (eqs. 2-8), 3. drive forces (servo or rope)
     contact_forces(prm, x, cfg, t, w, out, dt, True)
+    joint_stops(prm, x, w, True)
     drive_forces(prm, x, drive, t + dt, w, out, True)
     hydraulic = drive[0] == 2.0
     if hydraulic:  # eqs. 9-21
@@ -279,6 +305,7 @@ def evaluate(prm, cfg, x, drive, w, out):
     _clear(w)
     _drive_inertia(prm, x, drive, w)
     contact_forces(prm, x, cfg, x[T], w, out, 0.0, False)
+    joint_stops(prm, x, w, False)
     drive_forces(prm, x, drive, x[T], w, out, False)
     if drive[0] == 2.0:
         hydraulic_forces(prm.hyd, x, w, out, 0.0)
@@ -322,6 +349,7 @@ def derivatives(prm, cfg, x, drive, w, out, xdot):
     rnea(prm, v, w.dv, True, w, w.b)
     _drive_inertia(prm, x, drive, w)
     contact_forces(prm, x, cfg, t, w, out, 0.0, False)
+    joint_stops(prm, x, w, False)
     drive_forces(prm, x, drive, t, w, out, False)
     hydraulic = drive[0] == 2.0
     if hydraulic:

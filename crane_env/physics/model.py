@@ -49,6 +49,15 @@ __all__ = [
 ]
 
 N_SUPPORTS = 8
+#: Fixed rotation Rx(ROPE_CHART_ROTATION) inserted between frame 9 (boom tip) and joint 10.
+#: The paper's rope chart (q10 about the boom axis, q11 the polar angle from it) is singular
+#: when the rope lies along the boom axis, and a plumb rope is only 12 degrees from that at
+#: the 78-degree top elevation, so any sway there would lock q10 with q12. With Rx(-pi/2) the
+#: q10 axis is the luff axis: q10 is the in-plane swing angle, q11 = pi/2 + the out-of-plane
+#: sway, and the chart is singular only for a rope lying horizontally along the luff axis,
+#: which a hanging load never reaches. The paper's own q10..q12 are reported by
+#: ``Simulator.q`` (computed from the rope's orientation).
+ROPE_CHART_ROTATION = -math.pi / 2
 SUPPORT_NAMES = (
     "outrigger_front_left",
     "outrigger_front_right",
@@ -159,6 +168,12 @@ class CraneGeometry:
     elevation_range_deg: tuple[float, float] = (0.0, 78.0)  # boom elevation q8 - pi/2 [assumed]
     rope_range: tuple[float, float] = (1.0, 30.0)  # m, q13 [assumed]
     max_payload: float = 6000.0  # kg [assumed]
+    # end stops at the ranges above (compression-only spring-dampers on the joint) [assumed]:
+    # (k, c) for the boom (N m/rad, N m s/rad), the telescope (N/m, N s/m), the rope's
+    # shortest length (the hook block meets the boom tip)
+    stop_boom: tuple[float, float] = (5.0e9, 5.0e7)
+    stop_telescope: tuple[float, float] = (5.0e8, 5.0e6)
+    stop_rope: tuple[float, float] = (1.0e8, 1.0e6)
 
     def __post_init__(self):
         if len(self.rows) != 7:
@@ -176,6 +191,10 @@ class CraneGeometry:
             if not lo < hi:
                 raise ValueError(f"CraneGeometry.{name} must be (low, high) with low < high, got {(lo, hi)}")
         _positive("CraneGeometry", "max_payload", self.max_payload, allow_zero=True)
+        for name in ("stop_boom", "stop_telescope", "stop_rope"):
+            k, c = _vector("CraneGeometry", name, getattr(self, name), 2)
+            if k <= 0 or c < 0:
+                raise ValueError(f"CraneGeometry.{name} must be (k > 0, c >= 0), got {(k, c)}")
 
     def body(self, frame: int) -> Body:
         for b in self.bodies:
@@ -462,7 +481,7 @@ class Params(NamedTuple):
     contact 8 is the load.
     """
 
-    dh: np.ndarray  # (7, 4) theta, d, a, alpha offsets of links 7..13
+    dh: np.ndarray  # (7, 5) theta, d, a, alpha offsets of links 7..13, fixed pre-rotation Rx
     jtype: np.ndarray  # (7,) int64: 0 revolute, 1 prismatic
     body_mass: np.ndarray  # (8,) kg, body 7 (frame 13) without payload
     body_com: np.ndarray  # (8, 3) m, in own frame
@@ -474,6 +493,7 @@ class Params(NamedTuple):
     gravity: np.ndarray  # (3,) m/s^2, world
     servo: np.ndarray  # (4, 2) kp, kd of the ideal drive on q7, q8, q9, q13
     hyd: np.ndarray  # (NH,) the hydraulic drive, layout in hydraulics.py
+    limits: np.ndarray  # (3, 5) end stops of q8, q9, q13: velocity index, lo, hi, k, c
 
 
 def _lugre_row(lg: LuGre) -> list[float]:
@@ -483,7 +503,8 @@ def _lugre_row(lg: LuGre) -> list[float]:
 def pack(model: CraneModel) -> Params:
     """Pack a model into the arrays of :class:`Params` (made read-only)."""
     geo = model.geometry
-    dh = np.array([[r.theta, r.d, r.a, r.alpha] for r in geo.rows])
+    dh = np.array([[r.theta, r.d, r.a, r.alpha, 0.0] for r in geo.rows])
+    dh[3, 4] = ROPE_CHART_ROTATION  # joint 10
     jtype = np.array([0 if r.joint == "revolute" else 1 for r in geo.rows], dtype=np.int64)
     mass = np.zeros(8)
     com = np.zeros((8, 3))
@@ -522,7 +543,15 @@ def pack(model: CraneModel) -> Params:
     )
     servo = np.array([model.ideal_drive.kp, model.ideal_drive.kd]).T.copy()
     hyd = pack_hydraulics(model.hydraulics)
-    p = Params(dh, jtype, mass, com, inertia, sup_pos, kc, lugre, ground, model.gravity.vector(), servo, hyd)
+    el = [math.pi / 2 + math.radians(a) for a in geo.elevation_range_deg]
+    limits = np.array(
+        [
+            [7.0, el[0], el[1], *geo.stop_boom],
+            [8.0, *geo.telescope_range, *geo.stop_telescope],
+            [12.0, geo.rope_range[0], math.inf, *geo.stop_rope],
+        ]
+    )
+    p = Params(dh, jtype, mass, com, inertia, sup_pos, kc, lugre, ground, model.gravity.vector(), servo, hyd, limits)
     for a in p:
         a.setflags(write=False)
     return p

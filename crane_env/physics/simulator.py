@@ -25,7 +25,7 @@ from crane_env.physics.dynamics import (
     rnea,
 )
 from crane_env.physics.integrator import advance, evaluate, integrate_q, mechanical_energy
-from crane_env.physics.model import N_SUPPORTS, CraneModel, Ground, pack, reference
+from crane_env.physics.model import N_SUPPORTS, ROPE_CHART_ROTATION, CraneModel, Ground, pack, reference
 from crane_env.physics.outputs import (
     base_rpy,
     center_of_mass,
@@ -53,6 +53,11 @@ class Stability:
 def _rot_z(a: float) -> np.ndarray:
     c, s = math.cos(a), math.sin(a)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 def _rot_to_quat(R: np.ndarray) -> np.ndarray:
@@ -200,18 +205,17 @@ class Simulator:
     def _hang_rope(self) -> None:
         """Set q10, q11 so the rope (z12) points along gravity (plumb), q12 = 0.
 
-        In frame 9, z12 = (cos q10 sin q11, sin q10 sin q11, cos q11): polar angle q11 from
-        the boom axis, azimuth q10.
+        In the joint-10 parent frame (frame 9 turned by Rx(ROPE_CHART_ROTATION)), z12 =
+        (cos q10 sin q11, sin q10 sin q11, cos q11): polar angle q11 from the luff axis,
+        azimuth q10 in the luffing plane.
         """
         w = self.work
         kinematics(self.params, self.x[L.Q], w)
         g = self.params.gravity
         down = g / np.linalg.norm(g) if np.linalg.norm(g) > 0 else np.array([0.0, 0.0, -1.0])
-        d9 = w.R[3].T @ down
-        q11 = math.acos(max(-1.0, min(1.0, d9[2])))
-        q10 = math.atan2(d9[1], d9[0])
-        self.x[7 + 3] = q10
-        self.x[7 + 4] = q11
+        d = (w.R[3] @ _rot_x(ROPE_CHART_ROTATION)).T @ down
+        self.x[7 + 3] = math.atan2(d[1], d[0])
+        self.x[7 + 4] = math.acos(max(-1.0, min(1.0, d[2])))
         self.x[7 + 5] = 0.0
 
     def _base_wrench(self) -> np.ndarray:
@@ -463,9 +467,31 @@ class Simulator:
 
     @property
     def q(self) -> np.ndarray:
-        """The paper's q1..q13 (m, m, m, rad, rad, rad, then q7..q13)."""
-        base = paper_base_coordinates(self.work.R[0], self.work.p[0])
-        return np.concatenate([base, self.x[L.Q_JOINTS]])
+        """The paper's q1..q13 (m, m, m, rad, rad, rad, then q7..q13), with q10..q12 in the
+        paper's rope chart (q10 about the boom axis, q11 the rope's angle from it)."""
+        return self._q_of(self.x, self.work)
+
+    @property
+    def rope_angles(self) -> np.ndarray:
+        """The simulator's own rope coordinates (q10 in-plane swing, q11 = pi/2 + out-of-plane
+        sway, q12 hook spin), rad: see model.ROPE_CHART_ROTATION."""
+        return self.x[L.Q_JOINTS][3:6].copy()
+
+    @property
+    def sway(self) -> np.ndarray:
+        """Load sway from plumb (rad): in the luffing plane (positive away from the swing axis)
+        and out of it (positive counter-clockwise seen from above)."""
+        w = self.work
+        rope = w.p[7] - w.p[3]
+        n = np.linalg.norm(rope)
+        if n == 0:
+            return np.zeros(2)
+        rope = rope / n
+        down = self.params.gravity / max(np.linalg.norm(self.params.gravity), 1e-12)
+        luff = w.R[1][:, 2]  # z7, horizontal luff axis
+        out = np.cross(luff, -down)  # outward horizontal in the luffing plane (boom side)
+        out /= max(np.linalg.norm(out), 1e-12)
+        return np.array([math.atan2(rope @ out, rope @ down), math.atan2(-(rope @ luff), rope @ down)])
 
     @property
     def qd(self) -> np.ndarray:
@@ -478,13 +504,29 @@ class Simulator:
         qp = self._q_of(xp)
         qm = self._q_of(xm)
         d = qp - qm
-        d[3:6] = (d[3:6] + math.pi) % (2 * math.pi) - math.pi
+        for i in (3, 4, 5, 9, 10, 11):
+            d[i] = (d[i] + math.pi) % (2 * math.pi) - math.pi
         return d / (2 * h)
 
-    def _q_of(self, x: np.ndarray) -> np.ndarray:
-        w = make_work()
-        kinematics(self.params, x[L.Q], w)
-        return np.concatenate([paper_base_coordinates(w.R[0], w.p[0]), x[L.Q_JOINTS]])
+    def _q_of(self, x: np.ndarray, w=None) -> np.ndarray:
+        if w is None:
+            w = make_work()
+            kinematics(self.params, x[L.Q], w)
+        # paper rope chart: R_9^12 = Rz(q10) Rx(-pi/2) Rz(q11) Rx(pi/2) Rz(q12); z12 in frame 9
+        # is (cos q10 sin q11, sin q10 sin q11, cos q11)
+        R912 = w.R[3].T @ w.R[6]
+        d = R912[:, 2]
+        q11 = math.acos(max(-1.0, min(1.0, d[2])))
+        q10 = math.atan2(d[1], d[0])
+        # remaining spin: Rz(q12) = (Rz(q10) Rx(-pi/2) Rz(q11) Rx(pi/2))^T R912
+        c10, s10, c11, s11 = math.cos(q10), math.sin(q10), math.cos(q11), math.sin(q11)
+        rz10 = np.array([[c10, -s10, 0], [s10, c10, 0], [0, 0, 1.0]])
+        rz11 = np.array([[c11, -s11, 0], [s11, c11, 0], [0, 0, 1.0]])
+        Rs = (rz10 @ _rot_x(-math.pi / 2) @ rz11 @ _rot_x(math.pi / 2)).T @ R912
+        q12 = math.atan2(Rs[1, 0], Rs[0, 0])
+        j = x[L.Q_JOINTS].copy()
+        j[3:6] = (q10, q11, q12)
+        return np.concatenate([paper_base_coordinates(w.R[0], w.p[0]), j])
 
     @property
     def support_forces(self) -> np.ndarray:
