@@ -10,10 +10,9 @@ import pytest
 sys.path.insert(0, os.path.dirname(__file__))
 import naive  # noqa: E402
 
-from crane_env.physics.model import ROPE_CHART_ROTATION  # noqa: E402
-
 from crane_env.physics import pack, reference  # noqa: E402
 from crane_env.physics.dynamics import crba, kinematics, make_work, rnea, spatial_inertias  # noqa: E402
+from crane_env.physics.model import ROPE_CHART_ROTATION  # noqa: E402
 
 
 @pytest.fixture(autouse=True)

@@ -72,7 +72,8 @@ def test_pump_flow_follows_the_summing_pressure_curve_and_the_power_limit():
     # piecewise-linear springs through points on the hyperbola: chords overshoot by < 1.5 %
     assert power.max() <= HYD.power * 1.015, f"power {power.max() / 1e3:.1f} kW"
     for pv, qv in HYD.pump_curve_points()[1:]:
-        assert pump_flow_target(ARR, pv) * pv == pytest.approx(HYD.power, rel=1e-9)
+        assert pump_flow_target(ARR, pv) == pytest.approx(qv, rel=1e-12)
+        assert qv * pv == pytest.approx(HYD.power, rel=1e-9)
 
 
 def test_voltage_saturates_and_nan_is_rejected(hsim):
