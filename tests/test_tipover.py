@@ -126,3 +126,49 @@ def test_stability_margin_and_force_angle():
     st = sim.stability()
     assert 0 <= st.margin < light.margin and st.margin < 0.2
     assert 0 < st.force_angle < light.force_angle
+
+
+def test_bearing_capacity_exceeded_starts_a_failure():
+    """Ground that fails once the pad pressure first exceeds its bearing capacity."""
+    sim = Simulator()
+    sim.reset(swing=-150 * DEG, elevation=50 * DEG, telescope=11.0, rope=3.0, payload=500.0)
+    p_a = sim.support_forces[0] / sim.model.supports[0].pad_area
+    grounds = [Ground()] * 8
+    grounds[0] = Ground(bearing_capacity=1.2 * p_a)  # holds the static load ...
+    sim.reset(swing=-150 * DEG, elevation=50 * DEG, telescope=11.0, rope=3.0, payload=500.0, grounds=grounds)
+    sim.advance(3.0)
+    assert sim.support_forces[0] > 0 and math.isinf(sim.x[53])
+    sim.command_ideal(rates=(0.0, 0.0, 0.0, -0.5))  # ... until hoisting adds dynamic load
+    sim.advance(3.0)
+    assert sim.x[53] < sim.t, "the failure should have started"
+    sim.command_ideal(rates=(0.0, 0.0, 0.0, 0.0))
+    sim.advance(4.0)
+    assert sim.support_forces[0] == 0.0 and sim.support_forces[4] > 0
+
+
+def test_paper_coordinates_of_the_base_and_their_rates():
+    sim = Simulator()
+    sim.reset(swing=0.3, elevation=50 * DEG, telescope=11.0, rope=3.0, payload=0.0, settle=False)
+    q = sim.q
+    np.testing.assert_allclose(q[3:6], [0.0, -math.pi / 2, 0.0], atol=1e-12)  # upright, Table 1
+    # paper q1..q6 through the DH rows 1-6 reproduce the base pose
+    qp = q.copy()
+    T6 = naive.paper_fk(qp)[6]
+    np.testing.assert_allclose(T6[:3, 3], sim.x[0:3], atol=1e-12)
+    np.testing.assert_allclose(T6[:3, :3], sim.base_rotation, atol=1e-12)
+    # the paper's rope chart q10..q13 reproduces the hook pose
+    T13 = naive.paper_fk(qp)[13]
+    np.testing.assert_allclose(T13[:3, 3], sim.hook_position, atol=1e-9)
+    np.testing.assert_allclose(T13[:3, :3], sim.work.R[7], atol=1e-9)
+    # a tilted, moving base: the rates are d/dt of the coordinates
+    sim.x[14:20] = [0.1, -0.2, 0.05, 0.02, -0.03, 0.04]
+    sim.x[3:7] = [0.99, 0.05, -0.08, 0.6]
+    sim.x[3:7] /= np.linalg.norm(sim.x[3:7])
+    sim._refresh()
+    q0, qd = sim.q, sim.qd
+    x1 = sim.get_state()
+    from crane_env.physics.integrator import integrate_q
+
+    integrate_q(x1, 1e-5)
+    sim.set_state(x1)
+    np.testing.assert_allclose((sim.q - q0)[:6] / 1e-5, qd[:6], rtol=1e-3, atol=1e-6)

@@ -35,7 +35,7 @@ from crane_env.physics.layout import IFN, IFT, NB, NS
 
 _HALF_PI = 0.5 * math.pi
 # R_pre = Rz(pi/2) Rx(pi/2) Rz(pi/2) Rx(pi/2): rotation of links 1-3 (the translations)
-_R_PRE = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+_R_PRE = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
 
 
 @njit
