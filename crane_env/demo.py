@@ -16,7 +16,9 @@ The default pose is 5,000 kg (the paper's payload) at a 12 m load radius (telesc
 rope 3 m). The paper's 14 m radius is beyond this model's static tipping limit at 5,000 kg
 (the crane already tips at t = 0, before any failure; the limit there is about 4,650 kg), and at
 14 m a settled start tips so fast that dropping the load at 15 degrees comes too late; at 12 m
-both runs behave as in the paper. ``--payload`` and ``--radius`` change the pose.
+both runs behave as in the paper. ``--payload`` and ``--radius`` change the pose; a payload the
+crane cannot stand with is reduced in 250 kg steps until the start is settled (said in the
+output; ``--allow-tipping-start`` keeps it).
 
 The model has no contact between the boom and the ground (only the supports and the hook
 touch it): an overturned crane ends with its boom through the ground plane, held by the hook
@@ -34,7 +36,7 @@ import csv
 import math
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -122,8 +124,8 @@ class Run:
         return "".join(lab for lab, v in zip(SUPPORT_LABELS, f) if v > 0.0) or "-"
 
 
-def simulate(sc: Scenario, drop: bool) -> Run:
-    """One run of the scenario; ``drop``: release the load once the tilt passes the threshold."""
+def _start(sc: Scenario):
+    """A simulator reset to the scenario's settled start (ground under a failing at t_f)."""
     from crane_env.physics import Ground, Simulator
 
     grounds = [Ground()] * 8
@@ -137,6 +139,24 @@ def simulate(sc: Scenario, drop: bool) -> Run:
         payload=sc.payload,
         grounds=grounds,
     )
+    return sim
+
+
+def standing_payload(sc: Scenario, step: float = 250.0) -> float:
+    """The scenario's payload if the crane stands with it (``sim.settled``), else the largest
+    multiple of ``step`` below it that does (kg): a start beyond the static tipping limit
+    would tip before the ground fails."""
+    m = sc.payload
+    while m > 0.0:
+        if _start(replace(sc, payload=m)).settled:
+            return m
+        m = step * (math.ceil(m / step) - 1)
+    return 0.0
+
+
+def simulate(sc: Scenario, drop: bool) -> Run:
+    """One run of the scenario; ``drop``: release the load once the tilt passes the threshold."""
+    sim = _start(sc)
     run = Run("drop_load" if drop else "no_action", settled=bool(sim.settled))
     run.record(sim)
     n = int(round(sc.duration / sim.dt))
@@ -300,6 +320,12 @@ def main(argv: list[str] | None = None) -> int:
         default=d.drop_tilt_deg,
         help=f"drop the load above this tilt, deg (default {d.drop_tilt_deg:g})",
     )
+    ap.add_argument(
+        "--allow-tipping-start",
+        action="store_true",
+        help="keep the payload even when the crane cannot stand with it (by default it is reduced in "
+        "250 kg steps until the start is settled)",
+    )
     args = ap.parse_args(argv)
     if not (math.isfinite(args.duration) and args.duration > 0):
         ap.error("--duration must be > 0")
@@ -318,6 +344,14 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
+    if not args.allow_tipping_start:
+        m = standing_payload(sc)
+        if m != sc.payload:
+            print(
+                f"note: with {sc.payload:g} kg the crane does not stand at this radius (beyond the static "
+                f"tipping limit, it would tip before the ground fails); using {m:g} kg"
+            )
+            sc = replace(sc, payload=m)
     runs = [simulate(sc, drop=False)]
     if not args.no_drop:
         runs.append(simulate(sc, drop=True))

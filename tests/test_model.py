@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from crane_env.physics import Gravity, Ground, LuGre, Simulator, pack, reference
+from crane_env.physics import layout as L  # noqa: E402
 from crane_env.physics.model import Body, IdealDrive, Support
 
 
@@ -84,4 +85,4 @@ def test_advance_rejects_bad_duration_and_commands():
         sim.command_ideal(rates=(0.0, math.inf, 0.0, 0.0))
     with pytest.raises(ValueError, match="grounds"):
         sim.set_ground([Ground()] * 7)
-    assert np.all(np.isfinite(sim.get_state()[:53]))
+    assert np.all(np.isfinite(sim.get_state()[: L.ITF]))

@@ -11,6 +11,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 import naive  # noqa: E402
 
 from crane_env.physics import Ground, Simulator  # noqa: E402
+from crane_env.physics import layout as L  # noqa: E402
 
 DEG = math.pi / 180
 
@@ -55,11 +56,13 @@ def test_complete_overturn_to_the_side_stays_finite():
     tilts = []
     for _ in range(100):
         assert sim.advance(0.1) == 0
-        assert np.all(np.isfinite(sim.get_state()[:53]))
+        assert np.all(np.isfinite(sim.get_state()[: L.ITF]))
         tilts.append(sim.tilt)
-    assert max(tilts) > 60 * DEG and abs(tilts[-1] - tilts[-10]) < 0.5 * DEG  # lying on its side
+    # lying on its side: at rest far beyond the tipping angle, propped by the boom head
+    assert min(tilts[-10:]) > 45 * DEG and abs(tilts[-1] - tilts[-10]) < 0.5 * DEG
     roll, pitch, _ = sim.base_rpy
-    assert roll < -60 * DEG and abs(pitch) < 15 * DEG  # over the left side (edge a-c)
+    assert roll < -45 * DEG and abs(pitch) < 15 * DEG  # over the left side (edge a-c)
+    assert sim.tip_ground_force > 0 and sim.support_forces[[0, 2]].min() > 0
     assert np.all(np.isfinite(sim.q))
 
 
@@ -137,10 +140,10 @@ def test_bearing_capacity_exceeded_starts_a_failure():
     grounds[0] = Ground(bearing_capacity=1.2 * p_a)  # holds the static load ...
     sim.reset(swing=-150 * DEG, elevation=50 * DEG, telescope=11.0, rope=3.0, payload=500.0, grounds=grounds)
     sim.advance(3.0)
-    assert sim.support_forces[0] > 0 and math.isinf(sim.x[53])
+    assert sim.support_forces[0] > 0 and math.isinf(sim.x[L.ITF])
     sim.command_ideal(rates=(0.0, 0.0, 0.0, -0.5))  # ... until hoisting adds dynamic load
     sim.advance(3.0)
-    assert sim.x[53] < sim.t, "the failure should have started"
+    assert sim.x[L.ITF] < sim.t, "the failure should have started"
     sim.command_ideal(rates=(0.0, 0.0, 0.0, 0.0))
     sim.advance(4.0)
     assert sim.support_forces[0] == 0.0 and sim.support_forces[4] > 0

@@ -25,7 +25,7 @@ import math
 
 from crane_env.physics._jit import njit
 from crane_env.physics.dynamics import point_jacobian
-from crane_env.physics.layout import IFN, IFT, IGY, IS, ITF, IZ, NC, NS, NV
+from crane_env.physics.layout import IC_LOAD, IFN, IFT, IGY, IS, ITF, IV, IZ, NC, NS, NV
 
 #: time constant (s) with which bristles of an open contact relax to zero
 BRISTLE_RELAX_TIME = 1.0e-3
@@ -73,15 +73,15 @@ def lugre_rate(lg, z, v):
 
 @njit
 def contact_forces(prm, x, cfg, t, w, out, dt, implicit):
-    """All nine contacts at state x, time t: forces into ``out``, generalized force into w.Qc.
+    """All ten contacts at state x, time t: forces into ``out``, generalized force into w.Qc.
 
     With ``implicit`` the contacts' linearisation is added to w.D (= -dF/dv) and w.K
     (= -dF/dq) for the integrator, and the friction force already includes the predicted
-    bristle increment -sigma_0 dt dz/dt F_n (see integrator.py). ``cfg`` (9,) holds 1.0 for an
+    bristle increment -sigma_0 dt dz/dt F_n (see integrator.py). ``cfg`` (10,) holds 1.0 for an
     engaged contact and 0.0 for a retracted one (outriggers in wheel mode).
     Needs ``kinematics`` first. v is x[14:27].
     """
-    v = x[14:27]
+    v = x[IV : IV + 13]
     for c in range(NC):
         J = w.Jc[c]
         out[IFN + c] = 0.0
@@ -95,17 +95,9 @@ def contact_forces(prm, x, cfg, t, w, out, dt, implicit):
             py = w.p[0, 1] + R0[1, 0] * r[0] + R0[1, 1] * r[1] + R0[1, 2] * r[2]
             pz = w.p[0, 2] + R0[2, 0] * r[0] + R0[2, 1] * r[1] + R0[2, 2] * r[2]
         else:
-            body = 7
-            px, py, pz = w.p[7, 0], w.p[7, 1], w.p[7, 2]
+            body = 7 if c == IC_LOAD else 3  # hook (frame 13) or boom tip (frame 9)
+            px, py, pz = w.p[body, 0], w.p[body, 1], w.p[body, 2]
         w.cpos[c, 0], w.cpos[c, 1], w.cpos[c, 2] = px, py, pz
-        point_jacobian(w, body, px, py, pz, J)
-        nv = 6 if body == 0 else NV
-        vx = vy = vz = 0.0
-        for i in range(nv):
-            vx += J[0, i] * v[i]
-            vy += J[1, i] * v[i]
-            vz += J[2, i] * v[i]
-        w.cvel[c, 0], w.cvel[c, 1], w.cvel[c, 2] = vx, vy, vz
         k = prm.sup_kc[c, 0]
         cd = prm.sup_kc[c, 1]
         if c < NS:
@@ -118,11 +110,18 @@ def contact_forces(prm, x, cfg, t, w, out, dt, implicit):
             out[IGY + c] = y
         else:
             y, yd = 0.0, 0.0
-        if cfg[c] == 0.0:
-            continue
         delta = y - pz
-        if delta <= 0.0:
+        if cfg[c] == 0.0 or delta <= 0.0:
             continue
+        # in contact: point Jacobian and velocity (only now: most points are in the air)
+        point_jacobian(w, body, px, py, pz, J)
+        nv = 6 if body == 0 else NV
+        vx = vy = vz = 0.0
+        for i in range(nv):
+            vx += J[0, i] * v[i]
+            vy += J[1, i] * v[i]
+            vz += J[2, i] * v[i]
+        w.cvel[c, 0], w.cvel[c, 1], w.cvel[c, 2] = vx, vy, vz
         fn = k * delta + cd * (yd - vz)
         if fn <= 0.0:
             continue
@@ -185,7 +184,7 @@ def update_bristles(prm, x, out, w, dt):
                 lg = prm.lugre[c, a]
                 va = 0.0
                 for i in range(nv):
-                    va += w.Jc[c, a, i] * x[14 + i]
+                    va += w.Jc[c, a, i] * x[IV + i]
                 eta = stribeck(lg, va)
                 x[iz] = (x[iz] + dt * va) / (1.0 + dt * lg[2] * abs(va) / eta)
             else:

@@ -49,6 +49,23 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from crane_env.physics._jit import njit
+from crane_env.physics.layout import (
+    IHPOWER,
+    IHPS,
+    IHPSUM,
+    IHPUMPQ,
+    IHQE,
+    IHQI,
+    IHQO,
+    IHX,
+    IHXD,
+    ILD,
+    IPCH,
+    IPS,
+    IQP,
+    ITAU,
+    IXSP,
+)
 
 #: laminar transition pressure of the regularised orifice law, Pa
 P_LAMINAR = 2.0e4
@@ -398,7 +415,7 @@ def actuator_kinematics(hyd, x, j):
     if j == 2:
         return x[9] - hyd[H_TEL0], 1.0
     B = -n / hyd[H_DRUM_R]
-    return B * x[76], B
+    return B * x[ILD], B
 
 
 @njit
@@ -430,7 +447,7 @@ def hydraulic_forces(hyd, x, w, out, dt):
     pe = hyd[H_PE]
     beta = hyd[H_BETA]
     pport = hyd[H_PPORT]
-    Q = x[75]
+    Q = x[IQP]
     p_sum = 0.0
     power = 0.0
     e_pump = e_diss = e_work = 0.0
@@ -442,15 +459,15 @@ def hydraulic_forces(hyd, x, w, out, dt):
         vel = w.vel[vj]
         Xd = B * vel
         V1, V2 = chamber_volumes(hyd, j, X)
-        P1 = x[67 + 2 * j]
-        P2 = x[68 + 2 * j]
-        xsp = x[63 + j]
+        P1 = x[IPCH + 2 * j]
+        P2 = x[IPCH + 1 + 2 * j]
+        xsp = x[IXSP + j]
         a_in, a_out, a_e = valve_areas(hyd, j, xsp)
         fed_is_1 = xsp >= 0.0
         p_fed = P1 if fed_is_1 else P2
         p_drain = P2 if fed_is_1 else P1
-        ps, qi, qe, qr, dps, dqi = supply_pressure(hyd, Q, a_in, a_e, p_fed, x[78 + j])
-        x[78 + j] = ps
+        ps, qi, qe, qr, dps, dqi = supply_pressure(hyd, Q, a_in, a_e, p_fed, x[IPS + j])
+        x[IPS + j] = ps
         qo, dqo = orifice(k, a_out, p_drain - pe)
         # net inflow of each chamber and d(inflow)/dP
         q_fed = qi
@@ -492,14 +509,14 @@ def hydraulic_forces(hyd, x, w, out, dt):
         w.Qc[vj] += B * F
         w.hc[2 * j, 3] = dt * B * B * (A1 * A1 * c1 * beta / V1 + A2 * A2 * c2 * beta / V2)
         w.hc[2 * j + 1, 3] = dt * B * (A1 * c1 * g1 - A2 * c2 * g2)
-        out[28 + j] = B * F
+        out[ITAU + j] = B * F
         # outputs
-        out[41 + j] = ps
-        out[45 + j] = qi
-        out[49 + j] = qo
-        out[53 + j] = qe
-        out[57 + j] = X
-        out[61 + j] = Xd
+        out[IHPS + j] = ps
+        out[IHQI + j] = qi
+        out[IHQO + j] = qo
+        out[IHQE + j] = qe
+        out[IHX + j] = X
+        out[IHXD + j] = Xd
         p_sum += ps
         power += (ps - pe) * Q
         # energy integrals (start-of-step flows): pump, dissipation, gauge actuator work
@@ -517,9 +534,9 @@ def hydraulic_forces(hyd, x, w, out, dt):
             e_work += A1 * (P1 - P2) * Xd
         else:
             e_work += ((P1 - pe) * A1 - (P2 - pe) * A2) * Xd
-    out[65] = Q
-    out[66] = p_sum
-    out[67] = power
+    out[IHPUMPQ] = Q
+    out[IHPSUM] = p_sum
+    out[IHPOWER] = power
     return e_pump, e_diss, e_work
 
 
@@ -539,12 +556,12 @@ def hydraulic_rates(hyd, x, drive, w, xdot):
     dt = 0): chamber pressures g_k, spools (eq. 21), pump flow; P_s is algebraic (rate 0)."""
     p_sum = 0.0
     for j in range(4):
-        xdot[67 + 2 * j] = w.hc[2 * j, 1]
-        xdot[68 + 2 * j] = w.hc[2 * j + 1, 1]
+        xdot[IPCH + 2 * j] = w.hc[2 * j, 1]
+        xdot[IPCH + 1 + 2 * j] = w.hc[2 * j + 1, 1]
         u = min(max(drive[2 + j], -10.0), 10.0)
-        xdot[63 + j] = (0.1 * u - x[63 + j]) / hyd[H_VALVE + 5 * j + 4]
-        p_sum += x[78 + j]
-    xdot[75] = (pump_flow_target(hyd, p_sum) - x[75]) / hyd[H_TAUP]
+        xdot[IXSP + j] = (0.1 * u - x[IXSP + j]) / hyd[H_VALVE + 5 * j + 4]
+        p_sum += x[IPS + j]
+    xdot[IQP] = (pump_flow_target(hyd, p_sum) - x[IQP]) / hyd[H_TAUP]
 
 
 @njit
@@ -561,13 +578,13 @@ def hydraulic_update(hyd, x, drive, w, dt):
         dv = w.dv[vj]
         c1, g1, bv1 = w.hc[2 * j, 0], w.hc[2 * j, 1], w.hc[2 * j, 2]
         c2, g2, bv2 = w.hc[2 * j + 1, 0], w.hc[2 * j + 1, 1], w.hc[2 * j + 1, 2]
-        x[67 + 2 * j] += c1 * (g1 - bv1 * A1 * B * dv)
-        x[68 + 2 * j] += c2 * (g2 + bv2 * A2 * B * dv)
+        x[IPCH + 2 * j] += c1 * (g1 - bv1 * A1 * B * dv)
+        x[IPCH + 1 + 2 * j] += c2 * (g2 + bv2 * A2 * B * dv)
         # spool, eq. 21: tau_c dx/dt = k_sp u - x, k_sp = 0.1 1/V, u saturated at +-10 V
         u = min(max(drive[2 + j], -10.0), 10.0)
         target = 0.1 * u
         tau = hyd[H_VALVE + 5 * j + 4]
-        x[63 + j] = target + (x[63 + j] - target) * math.exp(-dt / tau)
-        p_sum += x[78 + j]
+        x[IXSP + j] = target + (x[IXSP + j] - target) * math.exp(-dt / tau)
+        p_sum += x[IPS + j]
     qt = pump_flow_target(hyd, p_sum)
-    x[75] = qt + (x[75] - qt) * math.exp(-dt / hyd[H_TAUP])
+    x[IQP] = qt + (x[IQP] - qt) * math.exp(-dt / hyd[H_TAUP])

@@ -53,6 +53,13 @@ from crane_env.physics.hydraulics import (
     hydraulic_update,
 )
 from crane_env.physics.layout import (
+    IC_LOAD,
+    IEN,
+    ILD,
+    ILDD,
+    IQ,
+    ITF,
+    IV,
     IFN,
     IGY,
     IS,
@@ -115,10 +122,10 @@ def _rope(prm, x, w, out, implicit):
     the hook (q13): T = k (q13 - L_d) + c (qd13 - dL_d/dt) while positive, else slack."""
     k = prm.hyd[H_ROPE_K]
     c = prm.hyd[H_ROPE_C]
-    stretch = x[13] - x[76]
+    stretch = x[IQ + 13] - x[ILD]
     if stretch <= 0.0:
         return
-    T = k * stretch + c * (x[26] - x[77])
+    T = k * stretch + c * (x[IV + 12] - x[ILDD])
     if T <= 0.0:
         return
     w.Qc[12] -= T
@@ -178,7 +185,7 @@ def _drive_inertia(prm, x, drive, w):
     if drive[0] == 2.0:
         w.M[13, 13] = prm.hyd[H_DRUM_M]
         w.M[6, 6] += prm.hyd[48 + 5]
-        w.vel[13] = x[77]
+        w.vel[13] = x[ILDD]
     else:
         w.M[13, 13] = 1.0
         w.vel[13] = 0.0
@@ -230,7 +237,7 @@ def integrate_q(x, dt):
 def _finite(x):
     for i in range(NX):
         if not math.isfinite(x[i]):
-            if i >= 53 and i < 61:  # failure times may be +inf
+            if i >= ITF and i < ITF + NS:  # failure times may be +inf
                 if x[i] == math.inf:
                     continue
             return False
@@ -245,8 +252,8 @@ def step(prm, cfg, x, drive, w, out, dt):
     iteration matrix x is left at its last finite value and the status says which.
     """
     t = x[T]
-    q = x[0:14]
-    v = x[14:27]
+    q = x[IQ : IQ + 14]
+    v = x[IV : IV + 13]
     # 1. kinematics, inertias, M and bias (eq. 1)
     kinematics(prm, q, w)
     spatial_inertias(prm, x[PAYLOAD], w)
@@ -262,9 +269,9 @@ def step(prm, cfg, x, drive, w, out, dt):
     hydraulic = drive[0] == 2.0
     if hydraulic:  # eqs. 9-21
         ep, ed, ew = hydraulic_forces(prm.hyd, x, w, out, dt)
-        x[82] += dt * ep
-        x[83] += dt * ed
-        x[84] += dt * ew
+        x[IEN] += dt * ep
+        x[IEN + 1] += dt * ed
+        x[IEN + 2] += dt * ew
     # 4. dynamics, linearly implicit: (M + dt D + dt^2 K) dv = dt (f - b - dt K v)
     for i in range(NVE):
         s = w.Qc[i] - w.b[i]
@@ -281,8 +288,8 @@ def step(prm, cfg, x, drive, w, out, dt):
     for i in range(NV):
         v[i] += w.dv[i]
     if hydraulic:
-        x[77] += w.dv[13]
-        x[76] += dt * x[77]
+        x[ILDD] += w.dv[13]
+        x[ILD] += dt * x[ILDD]
         hydraulic_update(prm.hyd, x, drive, w, dt)
     integrate_q(x, dt)
     update_bristles(prm, x, out, w, dt)
@@ -299,7 +306,7 @@ def step(prm, cfg, x, drive, w, out, dt):
 @njit
 def evaluate(prm, cfg, x, drive, w, out):
     """Forces and outputs at the current state without advancing it (out[...] refreshed)."""
-    q = x[0:14]
+    q = x[IQ : IQ + 14]
     kinematics(prm, q, w)
     spatial_inertias(prm, x[PAYLOAD], w)
     _clear(w)
@@ -340,8 +347,8 @@ def derivatives(prm, cfg, x, drive, w, out, xdot):
     for i in range(NX):
         xdot[i] = 0.0
     t = x[T]
-    q = x[0:14]
-    v = x[14:27]
+    q = x[IQ : IQ + 14]
+    v = x[IV : IV + 13]
     kinematics(prm, q, w)
     spatial_inertias(prm, x[PAYLOAD], w)
     crba(w)
@@ -354,9 +361,9 @@ def derivatives(prm, cfg, x, drive, w, out, xdot):
     hydraulic = drive[0] == 2.0
     if hydraulic:
         ep, ed, ew = hydraulic_forces(prm.hyd, x, w, out, 0.0)
-        xdot[82] = ep
-        xdot[83] = ed
-        xdot[84] = ew
+        xdot[IEN] = ep
+        xdot[IEN + 1] = ed
+        xdot[IEN + 2] = ew
         hydraulic_rates(prm.hyd, x, drive, w, xdot)
     for i in range(NVE):
         w.rhs[i] = w.Qc[i] - w.b[i]
@@ -367,8 +374,8 @@ def derivatives(prm, cfg, x, drive, w, out, xdot):
             xdot[i] = math.nan
         return
     if hydraulic:
-        xdot[76] = x[77]
-        xdot[77] = w.dv[13]
+        xdot[ILD] = x[ILDD]
+        xdot[ILDD] = w.dv[13]
     R0 = w.R[0]
     for r in range(3):
         xdot[r] = R0[r, 0] * v[0] + R0[r, 1] * v[1] + R0[r, 2] * v[2]
@@ -403,8 +410,8 @@ def derivatives(prm, cfg, x, drive, w, out, xdot):
 @njit
 def mechanical_energy(prm, cfg, x, w):
     """Kinetic + gravitational + contact-spring energy, J (out-of-step diagnostic)."""
-    q = x[0:14]
-    v = x[14:27]
+    q = x[IQ : IQ + 14]
+    v = x[IV : IV + 13]
     kinematics(prm, q, w)
     spatial_inertias(prm, x[PAYLOAD], w)
     crba(w)
@@ -419,7 +426,7 @@ def mechanical_energy(prm, cfg, x, w):
             pz = w.p[0, 2] + R0[2, 0] * r[0] + R0[2, 1] * r[1] + R0[2, 2] * r[2]
             y = -x[IS + c]
         else:
-            pz = w.p[7, 2]
+            pz = w.p[7 if c == IC_LOAD else 3, 2]
             y = 0.0
         d = y - pz
         if d > 0.0:

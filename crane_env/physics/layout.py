@@ -13,8 +13,8 @@ Q         14          configuration: [0:3] world position of point A (origin of 
 V         13          velocity, the paper's 13 generalized velocities in its order:
                       [0:3] velocity of A in frame-6 coordinates, m/s; [3:6] angular
                       velocity of frame 6 in frame-6 coordinates, rad/s; [6:13] qd7..qd13
-Z         18          LuGre bristle deflections z (eq. 7), contact-major (contact, axis x/y), m;
-                      contacts 0..7 are the supports, 8 is the load on the ground
+Z         20          LuGre bristle deflections z (eq. 7), contact-major (contact, axis x/y), m;
+                      contacts 0..7 are the supports, 8 the hook/load, 9 the boom tip
 S         8           soil settlement s under each support (Duhamel state), m
 TF        8           failure start time t_f per support (inf = not failed), s
 T         1           simulated time, s
@@ -41,7 +41,7 @@ V), DRIVE_QDREF (4, their rates), DRIVE_TAUFF (4, feed-forward generalized force
 
 Outputs ``out`` (float64, length ``NOUT``), evaluated at the state the step started from
 ---------------------------------------------------------------------------------------
-FN (9) normal force of each contact, N; FT (9, 2) friction force on the crane in world x, y, N;
+FN (10) normal force of each contact, N; FT (10, 2) friction force on the crane in world x, y, N;
 ROPE_TENSION, N; TAU_DRIVE (4) drive forces on q7, q8, q9 and the rope/drum; GROUND_Y (8)
 ground surface displacement y_i under each support, m; STATUS (0 ok, 1 non-finite state, 2
 singular matrix); hydraulics per function (4 each): H_PS supply pressure P_s (Pa), H_QI flow
@@ -53,35 +53,49 @@ pressure (Pa), H_POWER hydraulic power drawn (W).
 NQ = 14
 NV = 13
 NB = 8  # bodies: 0 = base (frame 6), 1..7 = frames 7..13
-NC = 9  # contacts: 8 supports + load
+NC = 10  # contacts: 8 supports, the load (hook), the boom tip
 NS = 8  # supports
+IC_LOAD = 8
+IC_TIP = 9
 
-Q = slice(0, 14)
+# ---- state x: integer offsets (for the compiled code) and slices
+IQ = 0
+IV = IQ + NQ  # 14
+IZ = IV + NV  # 27
+IS = IZ + 2 * NC  # 47
+ITF = IS + NS  # 55
+IT = ITF + NS  # 63
+IPAY = IT + 1  # 64
+IXSP = IPAY + 1  # 65
+IPCH = IXSP + 4  # 69
+IQP = IPCH + 8  # 77
+ILD = IQP + 1  # 78
+ILDD = ILD + 1  # 79
+IPS = ILDD + 1  # 80
+IEN = IPS + 4  # 84
+NX = IEN + 4  # 88
+NVE = 14  # solver unknowns: 13 velocities + drum
+
+Q = slice(IQ, IQ + NQ)
 Q_POS = slice(0, 3)
 Q_QUAT = slice(3, 7)
 Q_JOINTS = slice(7, 14)
-V = slice(14, 27)
-V_LIN = slice(14, 17)
-V_ANG = slice(17, 20)
-V_JOINTS = slice(20, 27)
-Z = slice(27, 45)
-S = slice(45, 53)
-TF = slice(53, 61)
-T = 61
-PAYLOAD = 62
-XSP = slice(63, 67)
-PCH = slice(67, 75)
-QP = 75
-LD = 76
-LDD = 77
-PS = slice(78, 82)
-EN = slice(82, 86)
-NX = 86
-NVE = 14  # solver unknowns: 13 velocities + drum
-
-# offsets for the compiled code (numba wants integers)
-IQ, IV, IZ, IS, ITF = 0, 14, 27, 45, 53
-IXSP, IPCH, IPS, IEN = 63, 67, 78, 82
+V = slice(IV, IV + NV)
+V_LIN = slice(IV, IV + 3)
+V_ANG = slice(IV + 3, IV + 6)
+V_JOINTS = slice(IV + 6, IV + NV)
+Z = slice(IZ, IZ + 2 * NC)
+S = slice(IS, IS + NS)
+TF = slice(ITF, ITF + NS)
+T = IT
+PAYLOAD = IPAY
+XSP = slice(IXSP, IXSP + 4)
+PCH = slice(IPCH, IPCH + 8)
+QP = IQP
+LD = ILD
+LDD = ILDD
+PS = slice(IPS, IPS + 4)
+EN = slice(IEN, IEN + 4)
 
 DRIVE_MODE = 0
 DRIVE_T0 = 1
@@ -94,24 +108,39 @@ DRIVE_IDEAL = 1.0
 DRIVE_HYDRAULIC = 2.0
 DRIVE_VOLTAGE = DRIVE_QREF
 
-FN = slice(0, 9)
-FT = slice(9, 27)
-ROPE_TENSION = 27
-TAU_DRIVE = slice(28, 32)
-GROUND_Y = slice(32, 40)
-STATUS = 40
-H_PS = slice(41, 45)
-H_QI = slice(45, 49)
-H_QO = slice(49, 53)
-H_QE = slice(53, 57)
-H_X = slice(57, 61)
-H_XD = slice(61, 65)
-H_PUMPQ = 65
-H_PSUM = 66
-H_POWER = 67
-NOUT = 68
-IFN, IFT, ITAU, IGY = 0, 9, 28, 32
-IHPS, IHQI, IHQO, IHQE, IHX, IHXD = 41, 45, 49, 53, 57, 61
+# ---- outputs out
+IFN = 0
+IFT = IFN + NC  # 10
+IROPE = IFT + 2 * NC  # 30
+ITAU = IROPE + 1  # 31
+IGY = ITAU + 4  # 35
+ISTATUS = IGY + NS  # 43
+IHPS = ISTATUS + 1  # 44
+IHQI = IHPS + 4
+IHQO = IHQI + 4
+IHQE = IHQO + 4
+IHX = IHQE + 4
+IHXD = IHX + 4
+IHPUMPQ = IHXD + 4
+IHPSUM = IHPUMPQ + 1
+IHPOWER = IHPSUM + 1
+NOUT = IHPOWER + 1
+
+FN = slice(IFN, IFN + NC)
+FT = slice(IFT, IFT + 2 * NC)
+ROPE_TENSION = IROPE
+TAU_DRIVE = slice(ITAU, ITAU + 4)
+GROUND_Y = slice(IGY, IGY + NS)
+STATUS = ISTATUS
+H_PS = slice(IHPS, IHPS + 4)
+H_QI = slice(IHQI, IHQI + 4)
+H_QO = slice(IHQO, IHQO + 4)
+H_QE = slice(IHQE, IHQE + 4)
+H_X = slice(IHX, IHX + 4)
+H_XD = slice(IHXD, IHXD + 4)
+H_PUMPQ = IHPUMPQ
+H_PSUM = IHPSUM
+H_POWER = IHPOWER
 
 STATUS_OK = 0
 STATUS_NONFINITE = 1

@@ -377,6 +377,8 @@ class CraneModel:
     grounds: tuple[Ground, ...]
     gravity: Gravity = field(default_factory=Gravity)
     load_contact: LoadContact = field(default_factory=LoadContact)
+    # the boom head meeting the ground in an overturn [beyond the paper; assumed values]
+    tip_contact: LoadContact = field(default_factory=lambda: LoadContact(k=5.0e6, c=2.0e5))
     ideal_drive: IdealDrive = field(default_factory=IdealDrive)
     wheel_gap: float = 0.05  # m, wheels hang this far up when on outriggers
     dt: float = 0.005  # s, default physics step (see integrator.py for why this is safe)
@@ -478,7 +480,7 @@ class Params(NamedTuple):
     """Read-only float64/int64 arrays that the compiled kernels read (packed by :func:`pack`).
 
     Bodies are indexed 0..7 for frames 6..13 (0 = base). Contacts 0..7 are the supports,
-    contact 8 is the load.
+    contact 8 is the hook/load, contact 9 the boom tip.
     """
 
     dh: np.ndarray  # (7, 5) theta, d, a, alpha offsets of links 7..13, fixed pre-rotation Rx
@@ -487,8 +489,8 @@ class Params(NamedTuple):
     body_com: np.ndarray  # (8, 3) m, in own frame
     body_inertia: np.ndarray  # (8, 3, 3) kg m^2 about CoG, own frame axes
     sup_pos: np.ndarray  # (8, 3) m, in frame 6
-    sup_kc: np.ndarray  # (9, 2) k N/m, c N s/m; row 8 = load contact
-    lugre: np.ndarray  # (9, 2, 6) mu_s, mu_c, sigma_0, sigma_1, sigma_2, v_s per axis x, y
+    sup_kc: np.ndarray  # (10, 2) k N/m, c N s/m; row 8 = load contact, row 9 = boom tip
+    lugre: np.ndarray  # (10, 2, 6) mu_s, mu_c, sigma_0, sigma_1, sigma_2, v_s per axis x, y
     ground: np.ndarray  # (8, 8) compliance, creep_time, t_fail, depth, scale, shape, p_max, area
     gravity: np.ndarray  # (3,) m/s^2, world
     servo: np.ndarray  # (4, 2) kp, kd of the ideal drive on q7, q8, q9, q13
@@ -515,14 +517,16 @@ def pack(model: CraneModel) -> Params:
         com[i] = b.com
         inertia[i] = np.array(b.inertia)
     sup_pos = np.array([s.position for s in model.supports])
-    kc = np.zeros((9, 2))
-    lugre = np.zeros((9, 2, 6))
+    kc = np.zeros((10, 2))
+    lugre = np.zeros((10, 2, 6))
     for i, s in enumerate(model.supports):
         kc[i] = (s.k, s.c)
         lugre[i, 0] = _lugre_row(s.friction_x)
         lugre[i, 1] = _lugre_row(s.friction_y)
     kc[8] = (model.load_contact.k, model.load_contact.c)
     lugre[8, 0] = lugre[8, 1] = _lugre_row(model.load_contact.friction)
+    kc[9] = (model.tip_contact.k, model.tip_contact.c)
+    lugre[9, 0] = lugre[9, 1] = _lugre_row(model.tip_contact.friction)
     if not model.friction:
         # sigma_0 = sigma_1 = sigma_2 = 0: F_f = 0 exactly, eta = 1 keeps eq. 7 regular
         lugre[:] = [1.0, 1.0, 0.0, 0.0, 0.0, 1.0]

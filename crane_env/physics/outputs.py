@@ -118,7 +118,7 @@ def _hull(px, py, idx, n, hull):
 
 @njit
 def stability(cpos, out, com, hull):
-    """Stability measures from the support forces in ``out`` and contact points ``cpos`` (9, 3).
+    """Stability measures from the support forces in ``out`` and contact points ``cpos`` (10, 3).
 
     Returns (margin m, force_angle N rad, cop_x, cop_y, n_hull); ``hull`` (8,) int receives the
     support indices of the polygon, counter-clockwise. ``com`` (3,) is the machine's centre of

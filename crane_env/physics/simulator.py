@@ -424,7 +424,7 @@ class Simulator:
         n = int(round(duration / self.dt))
         _, status = advance(self.params, self.cfg, self.x, self.drive, self.work, self.out, self.dt, n)
         self.status = int(status)
-        self._refresh()
+        center_of_mass(self.params, self.x[L.PAYLOAD], self.work, self._com)  # advance evaluated out
         return self.status
 
     def _refresh(self) -> None:
@@ -541,7 +541,12 @@ class Simulator:
     @property
     def load_ground_force(self) -> float:
         """Normal force of the ground on the hook/load, N (0 while it hangs)."""
-        return float(self.out[L.FN][L.NC - 1])
+        return float(self.out[L.FN][L.IC_LOAD])
+
+    @property
+    def tip_ground_force(self) -> float:
+        """Normal force of the ground on the boom tip, N (0 unless the boom lies on the ground)."""
+        return float(self.out[L.FN][L.IC_TIP])
 
     @property
     def rope_tension(self) -> float:
@@ -550,7 +555,7 @@ class Simulator:
 
     @property
     def contact_points(self) -> np.ndarray:
-        """World positions of the 8 supports and the hook (9, 3), m."""
+        """World positions of the 8 supports, the hook and the boom tip (10, 3), m."""
         return self.work.cpos.copy()
 
     @property

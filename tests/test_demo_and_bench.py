@@ -1,0 +1,92 @@
+"""Smoke tests of the two command-line scripts, run through subprocess as a user would.
+
+- ``python -m crane_env.demo``: exits 0 and writes a non-empty PNG and CSV;
+- ``python benchmarks/bench_sim.py --quick``: exits 0 and prints its figures as ``name: value``
+  (format only: the speed of the machine running the tests is never asserted).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env["MPLBACKEND"] = "Agg"
+    return env
+
+
+def test_demo_writes_png_and_csv(tmp_path):
+    out = tmp_path / "demo"
+    r = subprocess.run(
+        [sys.executable, "-m", "crane_env.demo", "--out", str(out), "--duration", "5"],
+        cwd=ROOT,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    png, csv_path = out / "tipover.png", out / "tipover.csv"
+    assert png.is_file() and png.stat().st_size > 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert csv_path.is_file() and csv_path.stat().st_size > 0
+    with csv_path.open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert {row["run"] for row in rows} == {"no_action", "drop_load"}
+    for key in ("t_s", "roll_deg", "pitch_deg", "yaw_deg", "F_a_kN", "F_e_kN"):
+        float(rows[-1][key])
+    assert "no_action:" in r.stdout and "drop_load:" in r.stdout
+    assert re.search(r"overturned (yes|no)", r.stdout)
+    assert "peak tilt" in r.stdout and "tilt passed 10 deg" in r.stdout
+
+
+def test_demo_help():
+    r = subprocess.run(
+        [sys.executable, "-m", "crane_env.demo", "--help"],
+        cwd=ROOT,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 0
+    assert "--no-drop" in r.stdout and "--duration" in r.stdout and "--out" in r.stdout
+
+
+def test_bench_quick_output_format(tmp_path):
+    js = tmp_path / "bench.json"
+    r = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "bench_sim.py"), "--quick", "--json", str(js)],
+        cwd=ROOT,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    lines = r.stdout.splitlines()
+    number = r"[0-9]+(\.[0-9]+)?"
+    for pattern in (
+        rf"^real-time factor \(mechanical, settled\): {number}$",
+        rf"^real-time factor \(mechanical, tip-over\): {number}$",
+        rf"^real-time factor \(mechanical, swing\): {number}$",
+        rf"^compile time \(cold cache\): {number}$",
+        rf"^compile time \(warm cache\): {number}$",
+        rf"^time per step, advance \(compiled loop\) \(us\): {number}$",
+    ):
+        assert any(re.match(pattern, ln) for ln in lines), f"no line matching {pattern!r} in:\n{r.stdout}"
+    for ln in lines:
+        assert re.match(r"^[^:]+: \S.*$", ln), f"not 'name: value': {ln!r}"
+    figures = json.loads(js.read_text())
+    assert isinstance(figures["real-time factor (mechanical, settled)"], float)
+    assert isinstance(figures["compile time (cold cache)"], float)
