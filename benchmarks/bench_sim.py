@@ -1,4 +1,4 @@
-"""Speed of the mechanical crane model: real-time factors, time per physics step, compile times.
+"""Speed of the crane model: real-time factors, time per physics step, compile times.
 
 Run from the repository root::
 
@@ -16,6 +16,9 @@ thread, after compilation, best of a few repeats, at the model's default step ``
   (falls in about 3 s, then lies on its side); 6 s;
 - ``swing``: 1 t at 8 m radius, a full turn at 27 deg/s with the ideal drive (the paper's
   case-study-3 rate; the base rocks about 1 degree); 13.3 s.
+- ``full, lift``: the full model (mechanics + hydraulics, valves driven by voltage): 3 t
+  hoisted, slewed, luffed and lowered (15 s of valve schedule);
+- ``full, tip-over``: the tip-over above with the hydraulic drive holding the joints.
 
 ``--quick`` cuts the durations to 1-2 s and the repeats to 2 (format checks, not figures).
 
@@ -99,6 +102,34 @@ def rtf(sim, setup, duration: float, repeats: int) -> tuple[float, dict]:
         best = min(best, wall)
         info = dict(final_tilt_deg=math.degrees(sim.tilt), settled=bool(sim.settled))
     return duration / best, info
+
+
+def rtf_schedule(sim, setup, schedule, repeats: int) -> float:
+    """Best real-time factor over a valve-voltage schedule [(voltages, seconds), ...]."""
+    best = math.inf
+    total = sum(t for _, t in schedule)
+    for _ in range(repeats):
+        setup(sim)
+        t0 = time.perf_counter()
+        for u, t in schedule:
+            sim.command_valves(u)
+            if sim.advance(t) != 0:
+                raise RuntimeError(f"simulation failed with status {sim.status}")
+        best = min(best, time.perf_counter() - t0)
+    return total / best
+
+
+# full model (mechanics + hydraulics): lift, swing, lower with 3 t at 8 m radius over the front
+LIFT_POSE = dict(swing=math.pi, elevation=math.radians(50.0), telescope=10.5, rope=6.0, payload=3000.0)
+LIFT_SCHEDULE = [((0, 0, 0, 8), 4.0), ((6, 0, 0, 0), 5.0), ((0, 4, 0, 0), 2.0), ((0, 0, 0, -6), 4.0)]
+
+
+def setup_full_lift(sim):
+    sim.reset(**LIFT_POSE, grounds=_grounds(None), drive="hydraulic")
+
+
+def setup_full_tipover(sim):
+    sim.reset(**POSE, grounds=_grounds(0.5), drive="hydraulic")
 
 
 def setup_settled(sim):
@@ -373,6 +404,10 @@ def main(argv: list[str] | None = None) -> int:
         emit("tip-over final tilt (deg)", info["final_tilt_deg"])
     r, _ = rtf(sim, setup_swing, dur["swing"], repeats)
     emit("real-time factor (mechanical, swing)", r)
+    sched = [(u, t / 5 if quick else t) for u, t in LIFT_SCHEDULE]
+    emit("real-time factor (full, lift)", rtf_schedule(sim, setup_full_lift, sched, repeats))
+    r, _ = rtf(sim, setup_full_tipover, dur["tipover"], repeats)
+    emit("real-time factor (full, tip-over)", r)
 
     if not args.no_breakdown:
         n = 2000 if quick else 20000

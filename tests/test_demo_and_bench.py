@@ -80,6 +80,8 @@ def test_bench_quick_output_format(tmp_path):
         rf"^real-time factor \(mechanical, settled\): {number}$",
         rf"^real-time factor \(mechanical, tip-over\): {number}$",
         rf"^real-time factor \(mechanical, swing\): {number}$",
+        rf"^real-time factor \(full, lift\): {number}$",
+        rf"^real-time factor \(full, tip-over\): {number}$",
         rf"^compile time \(cold cache\): {number}$",
         rf"^compile time \(warm cache\): {number}$",
         rf"^time per step, advance \(compiled loop\) \(us\): {number}$",
