@@ -199,7 +199,7 @@ def _stage_kernels():
     def loop_contacts(prm, cfg, x, drive, w, out, dt, n):
         for _ in range(n):
             _clear(w)
-            contact_forces(prm, x, cfg, x[T], w, out, dt, True)
+            contact_forces(prm, x, cfg, x[T], w, out, dt, True, w.mask)
             joint_stops(prm, x, w, True)
             drive_forces(prm, x, drive, x[T] + dt, w, out, True)
 

@@ -72,14 +72,17 @@ def lugre_rate(lg, z, v):
 
 
 @njit
-def contact_forces(prm, x, cfg, t, w, out, dt, implicit):
+def contact_forces(prm, x, cfg, t, w, out, dt, implicit, mask):
     """All ten contacts at state x, time t: forces into ``out``, generalized force into w.Qc.
 
     With ``implicit`` the contacts' linearisation is added to w.D (= -dF/dv) and w.K
     (= -dF/dq) for the integrator, and the friction force already includes the predicted
     bristle increment -sigma_0 dt dz/dt F_n (see integrator.py). ``cfg`` (10,) holds 1.0 for an
     engaged contact and 0.0 for a retracted one (outriggers in wheel mode).
-    Needs ``kinematics`` first. v is x[14:27].
+    ``mask`` (10,) sets each contact's state for this evaluation: -1 by geometry (closed while
+    compressed with a positive force), 1 closed (the Kelvin-Voigt law is linearised even at a
+    small gap, for a contact that closes during the step), 0 open. The compression and the
+    ground rate go to w.gap for ``contact_active_set``. Needs ``kinematics`` first.
     """
     v = x[IV : IV + 13]
     for c in range(NC):
@@ -111,7 +114,10 @@ def contact_forces(prm, x, cfg, t, w, out, dt, implicit):
         else:
             y, yd = 0.0, 0.0
         delta = y - pz
-        if cfg[c] == 0.0 or delta <= 0.0:
+        w.gap[c, 0] = delta
+        w.gap[c, 1] = yd
+        m = mask[c]
+        if cfg[c] == 0.0 or m == 0.0 or (m < 0.0 and delta <= 0.0):
             continue
         # in contact: point Jacobian and velocity (only now: most points are in the air)
         point_jacobian(w, body, px, py, pz, J)
@@ -123,9 +129,25 @@ def contact_forces(prm, x, cfg, t, w, out, dt, implicit):
             vz += J[2, i] * v[i]
         w.cvel[c, 0], w.cvel[c, 1], w.cvel[c, 2] = vx, vy, vz
         fn = k * delta + cd * (yd - vz)
-        if fn <= 0.0:
-            continue
-        out[IFN + c] = fn
+        if m > 0.0:
+            # closing within the step: the linearised law acts from the step's start (its value
+            # there may be negative), friction only once it presses
+            for i in range(nv):
+                w.Qc[i] += J[2, i] * fn
+                Jz = J[2, i]
+                if Jz != 0.0:
+                    for j in range(nv):
+                        w.D[i, j] += cd * Jz * J[2, j]
+                        w.K[i, j] += k * Jz * J[2, j]
+            if fn <= 0.0:
+                continue
+            out[IFN + c] = fn
+            fn_friction_only = True
+        else:
+            if fn <= 0.0:
+                continue
+            out[IFN + c] = fn
+            fn_friction_only = False
         # friction per axis (eqs. 6-8)
         ftx = 0.0
         fty = 0.0
@@ -156,6 +178,10 @@ def contact_forces(prm, x, cfg, t, w, out, dt, implicit):
                 fty = f
         out[IFT + 2 * c] = ftx
         out[IFT + 2 * c + 1] = fty
+        if fn_friction_only:
+            for i in range(nv):
+                w.Qc[i] += J[0, i] * ftx + J[1, i] * fty
+            continue
         for i in range(nv):
             w.Qc[i] += J[0, i] * ftx + J[1, i] * fty + J[2, i] * fn
         if implicit:
@@ -166,6 +192,51 @@ def contact_forces(prm, x, cfg, t, w, out, dt, implicit):
                 for j in range(nv):
                     w.D[i, j] += cd * Jz * J[2, j]
                     w.K[i, j] += k * Jz * J[2, j]
+
+
+@njit
+def contact_active_set(prm, cfg, x, w, dt):
+    """After a velocity solve (new velocity = x[V] + w.dv), predict each contact's state at the
+    step's end, delta+ = delta - dt z_P'+ and F+ = k delta+ + c (y' - z_P'+), and mark in
+    w.mask the contacts whose state differs from the one assumed (closing or opening within
+    the step). Returns True when the active set changed and the step must be solved again.
+    """
+    changed = False
+    for c in range(NC):
+        if cfg[c] == 0.0:
+            continue
+        delta = w.gap[c, 0]
+        if delta < -0.1:  # far from the ground: cannot close within a step
+            continue
+        if c < NS:
+            # a point on the base: world vertical velocity (R (v_lin + omega x r))_z at the new v
+            R0 = w.R[0]
+            r = prm.sup_pos[c]
+            ux = x[IV] + w.dv[0] + (x[IV + 4] + w.dv[4]) * r[2] - (x[IV + 5] + w.dv[5]) * r[1]
+            uy = x[IV + 1] + w.dv[1] + (x[IV + 5] + w.dv[5]) * r[0] - (x[IV + 3] + w.dv[3]) * r[2]
+            uz = x[IV + 2] + w.dv[2] + (x[IV + 3] + w.dv[3]) * r[1] - (x[IV + 4] + w.dv[4]) * r[0]
+            vz = R0[2, 0] * ux + R0[2, 1] * uy + R0[2, 2] * uz
+        else:
+            body = 7 if c == IC_LOAD else 3
+            J = w.Jc[c]
+            if not (w.mask[c] > 0.0 or (w.mask[c] < 0.0 and delta > 0.0)):
+                point_jacobian(w, body, w.cpos[c, 0], w.cpos[c, 1], w.cpos[c, 2], J)
+            vz = 0.0
+            for i in range(NV):
+                vz += J[2, i] * (x[IV + i] + w.dv[i])
+        d_new = delta - dt * vz
+        f_new = prm.sup_kc[c, 0] * d_new + prm.sup_kc[c, 1] * (w.gap[c, 1] - vz)
+        active_new = d_new > 0.0 and f_new > 0.0
+        m = w.mask[c]
+        if m < 0.0:
+            # geometric rule used: closed iff compressed with a positive force at the start
+            was = delta > 0.0 and prm.sup_kc[c, 0] * delta + prm.sup_kc[c, 1] * (w.gap[c, 1] - w.cvel[c, 2]) > 0.0
+        else:
+            was = m > 0.0
+        if active_new != was and m < 0.0:
+            w.mask[c] = 1.0 if active_new else 0.0
+            changed = True
+    return changed
 
 
 @njit

@@ -59,6 +59,8 @@ class Work(NamedTuple):
     dv: np.ndarray  # (14,)
     vel: np.ndarray  # (14,) solver velocity: v and the drum rate
     hc: np.ndarray  # (8, 4) per chamber: dt / (1 - dt g_P), g, beta/V, dQ/dP (hydraulics)
+    mask: np.ndarray  # (10,) contact active set of the step: -1 by geometry, 0 open, 1 closed
+    gap: np.ndarray  # (10, 2) per contact: compression y - z_P (m) and ground rate y' (m/s)
 
 
 def make_work() -> Work:
@@ -86,6 +88,8 @@ def make_work() -> Work:
         np.zeros(NVE),
         np.zeros(NVE),
         np.zeros((8, 4)),
+        np.full(NC, -1.0),
+        np.zeros((NC, 2)),
     )
 
 

@@ -13,7 +13,16 @@ for the contact modes (decay rates of thousands per second), first order, stable
 above the explicit limit (about 2e-4 s for the outriggers). MuJoCo's ``implicitfast``
 integrator takes the same route for damping; the dt^2 K term extends it to the springs. The
 bristle states get their own implicit update at the new velocity; settlement an exact
-exponential step. The default physics step is ``CraneModel.dt`` = 5 ms; its accuracy against
+exponential step. The ground under the supports and the servo references enter at the step's
+end (backward Euler).
+
+Contact events: the compression-only law switches when a support lands or lifts. After each
+velocity solve the contacts' end-of-step state is predicted (``contact_active_set``); a contact
+that closes or opens within the step is switched and the step solved again (an active-set
+iteration, at most ``MAX_ACTIVE_SET_PASSES`` solves). Such a step, and the
+``EVENT_TAIL_STEPS`` after it while the contact transient (time scale about 2 ms) decays, is
+split into ``EVENT_SUBSTEPS`` substeps. Events are rare, so this costs little on average and
+brings support forces at touchdowns within 2 % of a Radau reference. The default physics step is ``CraneModel.dt`` = 5 ms; its accuracy against
 a Radau reference (rtol 1e-9) is tested in tests/test_integrator.py.
 
 ``derivatives`` evaluates the same equations as an ODE right-hand side (for scipy's
@@ -29,6 +38,7 @@ import numpy as np
 from crane_env.physics._jit import njit
 from crane_env.physics.contacts import (
     BRISTLE_RELAX_TIME,
+    contact_active_set,
     contact_forces,
     lugre_rate,
     update_bristles,
@@ -55,6 +65,7 @@ from crane_env.physics.hydraulics import (
 from crane_env.physics.layout import (
     IC_LOAD,
     IEN,
+    IEVT,
     IFN,
     IGY,
     ILD,
@@ -162,6 +173,22 @@ def joint_stops(prm, x, w, implicit):
                     w.K[vi, vi] += k
 
 
+#: most velocity solves per step while the contact active set changes (see ``step``)
+MAX_ACTIVE_SET_PASSES = 4
+#: substeps of a step in which a contact closes or opens (and of the steps right after it)
+EVENT_SUBSTEPS = 8
+EVENT_TAIL_STEPS = 2.0
+
+
+@njit
+def _clear_forces(w):
+    for i in range(NVE):
+        w.Qc[i] = 0.0
+        for j in range(NVE):
+            w.D[i, j] = 0.0
+            w.K[i, j] = 0.0
+
+
 @njit
 def _clear(w):
     for i in range(NVE):
@@ -245,12 +272,10 @@ def _finite(x):
 
 
 @njit
-def step(prm, cfg, x, drive, w, out, dt):
-    """Advance the state x (NX,) by one physics step dt (s) in place. Returns the status.
-
-    ``out`` receives the forces at the step's start. On a non-finite result or a singular
-    iteration matrix x is left at its last finite value and the status says which.
-    """
+def _solve(prm, cfg, x, drive, w, out, dt):
+    """Steps 1-4 of the pipeline: the velocity increment w.dv of one step of dt, with the
+    contact active set iterated. Returns (status, active set changed). x is not modified
+    (but for the pump-line pressures' warm start)."""
     t = x[T]
     q = x[IQ : IQ + 14]
     v = x[IV : IV + 13]
@@ -262,28 +287,51 @@ def step(prm, cfg, x, drive, w, out, dt):
     rnea(prm, v, w.dv, True, w, w.b)  # w.dv is zero here: bias C + G
     _drive_inertia(prm, x, drive, w)
     vel = w.vel
-    # 2. supports, friction, ground (eqs. 2-8), 3. drive forces (servo or rope)
-    contact_forces(prm, x, cfg, t, w, out, dt, True)
-    joint_stops(prm, x, w, True)
-    drive_forces(prm, x, drive, t + dt, w, out, True)
     hydraulic = drive[0] == 2.0
-    if hydraulic:  # eqs. 9-21
-        ep, ed, ew = hydraulic_forces(prm.hyd, x, w, out, dt)
-        x[IEN] += dt * ep
-        x[IEN + 1] += dt * ed
-        x[IEN + 2] += dt * ew
-    # 4. dynamics, linearly implicit: (M + dt D + dt^2 K) dv = dt (f - b - dt K v)
-    for i in range(NVE):
-        s = w.Qc[i] - w.b[i]
-        for j in range(NVE):
-            s -= dt * w.K[i, j] * vel[j]
-            w.A[i, j] = w.M[i, j] + dt * w.D[i, j] + dt * dt * w.K[i, j]
-        w.rhs[i] = dt * s
-    if hydraulic:  # the pressures' implicit increments, eliminated into the velocity system
-        hydraulic_implicit(w, dt)
-    if not cholesky_solve(w.A, w.rhs, w.dv):
-        out[STATUS] = STATUS_SINGULAR
-        return STATUS_SINGULAR
+    for c in range(NC):
+        w.mask[c] = -1.0
+    ep = ed = ew = 0.0
+    changed = False
+    for _ in range(MAX_ACTIVE_SET_PASSES):
+        _clear_forces(w)
+        # 2. supports, friction, ground at the step's end (eqs. 2-8), 3. drive forces
+        contact_forces(prm, x, cfg, t + dt, w, out, dt, True, w.mask)
+        joint_stops(prm, x, w, True)
+        drive_forces(prm, x, drive, t + dt, w, out, True)
+        if hydraulic:  # eqs. 9-21
+            ep, ed, ew = hydraulic_forces(prm.hyd, x, w, out, dt)
+        # 4. dynamics, linearly implicit: (M + dt D + dt^2 K) dv = dt (f - b - dt K v)
+        for i in range(NVE):
+            s = w.Qc[i] - w.b[i]
+            for j in range(NVE):
+                s -= dt * w.K[i, j] * vel[j]
+                w.A[i, j] = w.M[i, j] + dt * w.D[i, j] + dt * dt * w.K[i, j]
+            w.rhs[i] = dt * s
+        if hydraulic:  # the pressures' implicit increments, eliminated into the velocity system
+            hydraulic_implicit(w, dt)
+        if not cholesky_solve(w.A, w.rhs, w.dv):
+            out[STATUS] = STATUS_SINGULAR
+            return STATUS_SINGULAR, changed
+        # contacts that close or open within the step: solve again with them switched
+        if not contact_active_set(prm, cfg, x, w, dt):
+            break
+        changed = True
+    w.tmp[0] = ep  # energy rates for _commit
+    w.tmp[1] = ed
+    w.tmp[2] = ew
+    return STATUS_OK, changed
+
+
+@njit
+def _commit(prm, x, drive, w, out, dt):
+    """Steps 5-6: apply w.dv, integrate q, bristles, ground, time; finite check."""
+    t = x[T]
+    v = x[IV : IV + 13]
+    hydraulic = drive[0] == 2.0
+    if hydraulic:
+        x[IEN] += dt * w.tmp[0]
+        x[IEN + 1] += dt * w.tmp[1]
+        x[IEN + 2] += dt * w.tmp[2]
     # 5. integrate
     for i in range(NV):
         v[i] += w.dv[i]
@@ -304,6 +352,37 @@ def step(prm, cfg, x, drive, w, out, dt):
 
 
 @njit
+def step(prm, cfg, x, drive, w, out, dt):
+    """Advance the state x (NX,) by one physics step dt (s) in place. Returns the status.
+
+    When a contact closes or opens within the step (an event the fixed step would smear over
+    the whole step, with the contacts' 2 ms time scale), the step is redone as
+    ``EVENT_SUBSTEPS`` substeps, and so are the ``EVENT_TAIL_STEPS`` steps after it, while the
+    contact transient decays. ``out`` receives the forces at the (last sub)step's start. On a
+    non-finite result or a singular iteration matrix x is left at its last finite value and the
+    status says which.
+    """
+    status, changed = _solve(prm, cfg, x, drive, w, out, dt)
+    if status != STATUS_OK:
+        return status
+    if changed:
+        x[IEVT] = EVENT_TAIL_STEPS
+    elif x[IEVT] > 0.0:
+        x[IEVT] -= 1.0
+    else:
+        return _commit(prm, x, drive, w, out, dt)
+    h = dt / EVENT_SUBSTEPS
+    for _ in range(EVENT_SUBSTEPS):
+        status, _c = _solve(prm, cfg, x, drive, w, out, h)
+        if status != STATUS_OK:
+            return status
+        status = _commit(prm, x, drive, w, out, h)
+        if status != STATUS_OK:
+            return status
+    return STATUS_OK
+
+
+@njit
 def evaluate(prm, cfg, x, drive, w, out):
     """Forces and outputs at the current state without advancing it (out[...] refreshed)."""
     q = x[IQ : IQ + 14]
@@ -311,7 +390,9 @@ def evaluate(prm, cfg, x, drive, w, out):
     spatial_inertias(prm, x[PAYLOAD], w)
     _clear(w)
     _drive_inertia(prm, x, drive, w)
-    contact_forces(prm, x, cfg, x[T], w, out, 0.0, False)
+    for c in range(NC):
+        w.mask[c] = -1.0
+    contact_forces(prm, x, cfg, x[T], w, out, 0.0, False, w.mask)
     joint_stops(prm, x, w, False)
     drive_forces(prm, x, drive, x[T], w, out, False)
     if drive[0] == 2.0:
@@ -355,7 +436,9 @@ def derivatives(prm, cfg, x, drive, w, out, xdot):
     _clear(w)
     rnea(prm, v, w.dv, True, w, w.b)
     _drive_inertia(prm, x, drive, w)
-    contact_forces(prm, x, cfg, t, w, out, 0.0, False)
+    for c in range(NC):
+        w.mask[c] = -1.0
+    contact_forces(prm, x, cfg, t, w, out, 0.0, False, w.mask)
     joint_stops(prm, x, w, False)
     drive_forces(prm, x, drive, t, w, out, False)
     hydraulic = drive[0] == 2.0

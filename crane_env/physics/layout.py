@@ -29,6 +29,7 @@ LDD       1           drum rate dL_d/dt, m/s
 PS        4           pump-line pressures P_s, Pa (algebraic; kept as the solver's start value)
 EN        4           energy integrals, J: pump (P_s - P_e) Q, orifice and relief dissipation,
                       actuator work of the gauge pressures, spare
+EVENT_STEPS 1         steps still to be split into substeps after a contact event (integrator)
 ========  ==========  ===================================================================
 
 The solver's velocity has 14 entries: V (13) and the drum rate LDD.
@@ -73,7 +74,8 @@ ILD = IQP + 1  # 78
 ILDD = ILD + 1  # 79
 IPS = ILDD + 1  # 80
 IEN = IPS + 4  # 84
-NX = IEN + 4  # 88
+IEVT = IEN + 4  # 88
+NX = IEVT + 1  # 89
 NVE = 14  # solver unknowns: 13 velocities + drum
 
 Q = slice(IQ, IQ + NQ)
@@ -96,6 +98,7 @@ LD = ILD
 LDD = ILDD
 PS = slice(IPS, IPS + 4)
 EN = slice(IEN, IEN + 4)
+EVENT_STEPS = IEVT
 
 DRIVE_MODE = 0
 DRIVE_T0 = 1
