@@ -22,8 +22,12 @@ that closes or opens within the step is switched and the step solved again (an a
 iteration, at most ``MAX_ACTIVE_SET_PASSES`` solves). Such a step, and the
 ``EVENT_TAIL_STEPS`` after it while the contact transient (time scale about 2 ms) decays, is
 split into ``EVENT_SUBSTEPS`` substeps. Events are rare, so this costs little on average and
-brings support forces at touchdowns within 2 % of a Radau reference. The default physics step is ``CraneModel.dt`` = 5 ms; its accuracy against
-a Radau reference (rtol 1e-9) is tested in tests/test_integrator.py.
+brings support forces at touchdowns within 2 % of a Radau reference.
+
+The default physics step is ``CraneModel.dt`` = 5 ms; its accuracy against a Radau reference
+(rtol 1e-9) is tested in tests/test_integrator.py. Being first order, the step adds numerical
+damping of about omega dt / 2 to a lightly damped mode of frequency omega (0.045 on the 3 Hz
+wheel mode); tests of modal damping use a 1 ms step.
 
 ``derivatives`` evaluates the same equations as an ODE right-hand side (for scipy's
 ``solve_ivp`` reference solutions and the energy test).
