@@ -31,7 +31,7 @@ import math
 import numpy as np
 
 from crane_env.physics._jit import njit
-from crane_env.physics.layout import IFN, IFT, NB, NS
+from crane_env.physics.layout import IFN, IFT, IPAY, IPCH, IV, IXSP, NB, NS
 
 _HALF_PI = 0.5 * math.pi
 # R_pre = Rz(pi/2) Rx(pi/2) Rz(pi/2) Rx(pi/2): rotation of links 1-3 (the translations)
@@ -217,3 +217,93 @@ def center_of_mass(prm, payload, w, com):
     for r in range(3):
         com[r] /= mt
     return mt
+
+
+# layout of ``observation_raw``'s result (physical units; the env divides by its scales)
+OBS_RAW_N = 43
+OBS_EXTRA_TILT = 43  # tilt, rad
+OBS_EXTRA_FORCE_ANGLE = 44  # N rad
+OBS_EXTRA_HOOK = 45  # 3: hook position, m
+OBS_EXTRA_SWAY = 48  # 2: sway, rad (for the caller's finite-difference rates)
+OBS_EXTRA_N = 50
+
+
+@njit
+def observation_raw(prm, x, out, w, com, hull, p0, yaw0, prev_sway, period, res):
+    """Everything an environment reads after a control step, in one compiled call (res, (50,)).
+
+    Needs ``evaluate`` (forces in ``out``, kinematics in ``w``) at the current state. Entries
+    0..42 follow the environments' observation table in physical units: roll, pitch, yaw - yaw0;
+    their (Z-Y-X Euler) rates; base drift from p0 (m); sin, cos q7; qd7; elevation q8 - pi/2;
+    qd8; q9; qd9; q13; qd13; sway in / out of the luffing plane (rad) and their finite-difference
+    rates over ``period`` from ``prev_sway``; normal forces / machine weight (8); stability
+    margin (m, capped at 5); chamber pressures (8, Pa); spools (4); payload (kg). Then tilt,
+    force-angle measure, hook position (3), sway (2).
+    """
+    R = w.R[0]
+    roll, pitch, yaw = base_rpy(R)
+    wx, wy, wz = x[IV + 3], x[IV + 4], x[IV + 5]
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp = math.cos(pitch)
+    if abs(cp) < 1e-6:
+        cp = 1e-6
+    res[0] = roll
+    res[1] = pitch
+    d = yaw - yaw0
+    res[2] = (d + math.pi) % (2.0 * math.pi) - math.pi
+    res[3] = wx + math.tan(pitch) * (sr * wy + cr * wz)
+    res[4] = cr * wy - sr * wz
+    res[5] = (sr * wy + cr * wz) / cp
+    res[6] = x[0] - p0[0]
+    res[7] = x[1] - p0[1]
+    res[8] = math.sin(x[7])
+    res[9] = math.cos(x[7])
+    res[10] = x[IV + 6]
+    res[11] = x[8] - 0.5 * math.pi
+    res[12] = x[IV + 7]
+    res[13] = x[9]
+    res[14] = x[IV + 8]
+    res[15] = x[13]
+    res[16] = x[IV + 12]
+    # sway: rope direction against the plumb line, in and out of the luffing plane
+    rx = w.p[7, 0] - w.p[3, 0]
+    ry = w.p[7, 1] - w.p[3, 1]
+    rz = w.p[7, 2] - w.p[3, 2]
+    g = prm.gravity
+    gn = math.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
+    if gn == 0.0:
+        gn = 1.0
+    dx, dy, dz = g[0] / gn, g[1] / gn, g[2] / gn  # down
+    lx, ly, lz = w.R[1, 0, 2], w.R[1, 1, 2], w.R[1, 2, 2]  # luff axis z7
+    # outward = luff x up (up = -down)
+    ox = ly * -dz - lz * -dy
+    oy = lz * -dx - lx * -dz
+    oz = lx * -dy - ly * -dx
+    on = math.sqrt(ox * ox + oy * oy + oz * oz)
+    if on > 0.0:
+        ox, oy, oz = ox / on, oy / on, oz / on
+    rd = rx * dx + ry * dy + rz * dz
+    s_in = math.atan2(rx * ox + ry * oy + rz * oz, rd)
+    s_out = math.atan2(-(rx * lx + ry * ly + rz * lz), rd)
+    res[17] = s_in
+    res[18] = s_out
+    res[19] = (s_in - prev_sway[0]) / period
+    res[20] = (s_out - prev_sway[1]) / period
+    mt = center_of_mass(prm, x[IPAY], w, com)
+    weight = mt * gn
+    for i in range(NS):
+        res[21 + i] = out[IFN + i] / weight
+    margin, fa, _, _, _ = stability(w.cpos, out, com, hull)
+    res[29] = min(margin, 5.0)
+    for i in range(8):
+        res[30 + i] = x[IPCH + i]
+    for i in range(4):
+        res[38 + i] = x[IXSP + i]
+    res[42] = x[IPAY]
+    res[43] = tilt_angle(R)
+    res[44] = fa
+    res[45] = w.p[7, 0]
+    res[46] = w.p[7, 1]
+    res[47] = w.p[7, 2]
+    res[48] = s_in
+    res[49] = s_out

@@ -114,6 +114,13 @@ class Simulator:
         self.reset()
 
     # ------------------------------------------------------------------ reset
+    def set_model(self, model: CraneModel) -> None:
+        """Replace the model (re-packs the parameters); call ``reset`` afterwards."""
+        if not isinstance(model, CraneModel):
+            raise ValueError(f"model must be a CraneModel, got {type(model).__name__}")
+        self.model = model
+        self.params = pack(model)
+
     def set_ground(self, grounds: Sequence[Ground]) -> None:
         """Replace the ground under the eight supports (takes effect now; re-packs params)."""
         grounds = tuple(grounds)
@@ -423,8 +430,7 @@ class Simulator:
             return self.status
         n = int(round(duration / self.dt))
         _, status = advance(self.params, self.cfg, self.x, self.drive, self.work, self.out, self.dt, n)
-        self.status = int(status)
-        center_of_mass(self.params, self.x[L.PAYLOAD], self.work, self._com)  # advance evaluated out
+        self.status = int(status)  # ``advance`` ended by evaluating the outputs at the final state
         return self.status
 
     def _refresh(self) -> None:
@@ -565,6 +571,8 @@ class Simulator:
 
     @property
     def center_of_mass(self) -> np.ndarray:
+        """Centre of mass of the machine with its payload, world, m."""
+        center_of_mass(self.params, self.x[L.PAYLOAD], self.work, self._com)
         return self._com.copy()
 
     @property
@@ -579,6 +587,7 @@ class Simulator:
 
     def stability(self) -> Stability:
         """Stability margin, force-angle measure, centre of pressure, support polygon."""
+        center_of_mass(self.params, self.x[L.PAYLOAD], self.work, self._com)
         margin, fa, cx, cy, n = stability(self.work.cpos, self.out, self._com, self._hull)
         return Stability(float(margin), float(fa), (float(cx), float(cy)), tuple(int(i) for i in self._hull[:n]))
 
@@ -619,6 +628,44 @@ class Simulator:
     def energy(self) -> float:
         """Total mechanical energy (kinetic + gravity + contact springs), J."""
         return float(mechanical_energy(self.params, self.cfg, self.x, self.work))
+
+    def static_payload_limit(
+        self, swing: float, elevation: float, telescope: float, rope: float = 5.0, mode: str = "outriggers"
+    ) -> float:
+        """Static tipping payload (kg) of a pose: the payload that puts the machine's centre of
+        mass on the edge of the support polygon (outrigger pads or wheels) with the base upright
+        and rigid and the rope plumb (a hand moment balance, as a load-moment limiter makes it).
+        inf when the hook hangs inside the polygon. The simulator's state is left unchanged."""
+        saved = (self.x.copy(), self.cfg.copy(), self.drive.copy(), self.mode, self.status)
+        try:
+            self.reset(
+                swing=swing, elevation=elevation, telescope=telescope, rope=rope, payload=0.0, mode=mode, settle=False
+            )
+            kinematics(self.params, self.x[L.Q], self.work)
+            m0 = center_of_mass(self.params, 0.0, self.work, self._com)
+            c0 = self._com[:2].copy()
+            hook = self.work.p[7, :2].copy()
+            idx = range(4) if mode == "outriggers" else range(4, 8)
+            R0, p0 = self.work.R[0], self.work.p[0]
+            pts = np.array([(p0 + R0 @ np.array(self.model.supports[i].position))[:2] for i in idx])
+        finally:
+            self.x[:], self.cfg[:], self.drive[:], self.mode, self.status = saved
+            self._refresh()
+        # the four points are the corners of a rectangle: order them counter-clockwise
+        ctr = pts.mean(axis=0)
+        pts = pts[np.argsort(np.arctan2(pts[:, 1] - ctr[1], pts[:, 0] - ctr[0]))]
+        d = hook - c0
+        lam = math.inf
+        for k in range(len(pts)):
+            a, b = pts[k], pts[(k + 1) % len(pts)]
+            e = b - a
+            n = np.array([-e[1], e[0]])  # inward normal (ccw)
+            den = n @ d
+            if den < 0:  # moving outwards across this edge
+                lam = min(lam, (n @ (a - c0)) / den)
+        if not math.isfinite(lam) or lam >= 1.0:
+            return math.inf
+        return float(m0 * lam / (1.0 - lam)) if lam > 0 else 0.0
 
     def get_state(self) -> np.ndarray:
         """A copy of the flat state (layout.py)."""

@@ -1,0 +1,151 @@
+"""Episode scenarios: one episode's random draws (:class:`Scenario`) and the ranges they are drawn
+from (:class:`ScenarioRanges`). Every draw comes from the env's ``np_random``; a Scenario passed
+as ``reset(options={"scenario": s})`` replays an episode exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, fields
+
+import numpy as np
+
+from crane_env.physics.model import N_SUPPORTS
+
+#: the paper's friction levels (case study 4): (mu_s, mu_c)
+FRICTION_LEVELS = {"high": (0.9, 0.7), "medium": (0.1, 0.06), "low": (0.08, 0.03)}
+
+
+def _pair(owner: str, name: str, v, lo_bound=-math.inf, hi_bound=math.inf) -> tuple[float, float]:
+    a = tuple(float(x) for x in v)
+    if len(a) != 2 or not all(math.isfinite(x) for x in a) or a[0] > a[1]:
+        raise ValueError(f"{owner}.{name} must be a finite (low, high) pair with low <= high, got {v!r}")
+    if a[0] < lo_bound or a[1] > hi_bound:
+        raise ValueError(f"{owner}.{name} must lie within [{lo_bound}, {hi_bound}], got {v!r}")
+    return a
+
+
+@dataclass(frozen=True)
+class ScenarioRanges:
+    """Where each episode's draws come from (SI units; angles in rad unless named _deg).
+
+    ``load_fraction``: the payload as a share of the static tipping payload of the drawn start
+    pose (Recover: near the limit; Lift: moderate). ``failure_probability``: chance that one
+    support's ground fails in the episode; for Recover it is a loaded outrigger, always.
+    ``friction``: names of ``FRICTION_LEVELS`` drawn uniformly (the paper's three levels).
+    """
+
+    swing: tuple[float, float] = (-math.pi, math.pi)
+    elevation_deg: tuple[float, float] = (25.0, 70.0)
+    telescope: tuple[float, float] = (9.5, 16.0)
+    rope: tuple[float, float] = (2.0, 8.0)
+    load_fraction: tuple[float, float] = (0.3, 0.8)
+    max_payload: float = 6000.0
+    failure_probability: float = 0.2
+    failure_time: tuple[float, float] = (2.0, 20.0)
+    failure_depth: tuple[float, float] = (0.3, 1.0)
+    failure_scale: tuple[float, float] = (0.2, 0.8)
+    failure_shape: tuple[float, float] = (1.5, 3.0)
+    friction: tuple[str, ...] = ("high", "medium", "low")
+    slope_deg: tuple[float, float] = (0.0, 2.0)
+    # Lift targets: slew change, radius (m), hook height above ground (m)
+    target_swing: tuple[float, float] = (-math.pi / 2, math.pi / 2)
+    target_radius: tuple[float, float] = (5.0, 14.0)
+    target_height: tuple[float, float] = (2.0, 10.0)
+    # Recover: probability that the crane is moving at the start, and the voltage it moves at
+    moving_probability: float = 0.7
+    moving_voltage: tuple[float, float] = (3.0, 8.0)
+
+    def __post_init__(self):
+        o = "ScenarioRanges"
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name == "friction":
+                if not v or any(n not in FRICTION_LEVELS for n in v):
+                    raise ValueError(f"{o}.friction must name levels from {tuple(FRICTION_LEVELS)}, got {v!r}")
+            elif isinstance(v, tuple):
+                bounds = {
+                    "elevation_deg": (0.0, 78.0),
+                    "telescope": (9.5, 19.0),
+                    "rope": (1.0, 30.0),
+                    "load_fraction": (0.0, 1.5),
+                    "failure_time": (0.0, math.inf),
+                    "failure_depth": (0.0, 5.0),
+                    "failure_scale": (1e-3, 10.0),
+                    "failure_shape": (0.5, 10.0),
+                    "slope_deg": (0.0, 10.0),
+                    "target_radius": (2.0, 25.0),
+                    "target_height": (0.5, 30.0),
+                    "moving_voltage": (0.0, 10.0),
+                }.get(f.name, (-math.inf, math.inf))
+                object.__setattr__(self, f.name, _pair(o, f.name, v, *bounds))
+            else:
+                x = float(v)
+                if not math.isfinite(x) or x < 0 or (f.name.endswith("probability") and x > 1):
+                    raise ValueError(f"{o}.{f.name} must be finite, >= 0 (and <= 1 for a probability), got {v!r}")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One episode's draws. Replay with ``env.reset(options={"scenario": scenario})``."""
+
+    payload: float
+    swing: float
+    elevation: float
+    telescope: float
+    rope: float
+    friction: tuple[tuple[float, float], ...]  # (mu_s, mu_c) per support, 8
+    slope: float = 0.0
+    downhill: float = 0.0
+    failure_support: int = -1  # -1: no ground failure
+    failure_time: float = math.inf
+    failure_depth: float = 0.4
+    failure_scale: float = 0.4
+    failure_shape: float = 2.0
+    target: tuple[float, float, float] = (0.0, 0.0, 0.0)  # Lift: world x, y, z of the hook target, m
+    initial_voltages: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # V, held until acted
+
+    def __post_init__(self):
+        if len(self.friction) != N_SUPPORTS:
+            raise ValueError(f"Scenario.friction must hold {N_SUPPORTS} (mu_s, mu_c) pairs, got {len(self.friction)}")
+        if not -1 <= self.failure_support < N_SUPPORTS:
+            raise ValueError(f"Scenario.failure_support must be -1 or 0..7, got {self.failure_support!r}")
+        for name in ("payload", "swing", "elevation", "telescope", "rope", "slope", "downhill"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"Scenario.{name} must be finite, got {getattr(self, name)!r}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Weights of the reward terms (all reported in ``info`` as ``reward_<name>``)."""
+
+    progress: float = 1.0  # Lift: per metre of distance to the target gained
+    alive: float = 0.1  # Recover: per control step upright
+    tilt: float = 1.0  # times (tilt / tilt limit)^2
+    margin: float = 0.5  # times the shortfall of the stability margin below margin_threshold, per m
+    sway: float = 0.2  # times (sway / 0.2 rad)^2
+    effort: float = 0.01  # times |action|^2
+    overturn: float = 100.0  # once, on overturning
+    release: float = 20.0  # Recover: once, when the payload is released
+    success: float = 50.0  # Lift: once, at the target with little sway
+    margin_threshold: float = 0.3  # m; also the safety cost's threshold
+
+    def __post_init__(self):
+        for f in fields(self):
+            v = float(getattr(self, f.name))
+            if not math.isfinite(v) or v < 0:
+                raise ValueError(f"RewardWeights.{f.name} must be finite and >= 0, got {getattr(self, f.name)!r}")
+
+
+def friction_pairs(names: list[str]) -> tuple[tuple[float, float], ...]:
+    return tuple(FRICTION_LEVELS[n] for n in names)
+
+
+def uniform(rng: np.random.Generator, pair: tuple[float, float]) -> float:
+    return float(rng.uniform(pair[0], pair[1])) if pair[1] > pair[0] else float(pair[0])
+
+
+__all__ = ["Scenario", "ScenarioRanges", "RewardWeights", "FRICTION_LEVELS", "friction_pairs", "uniform", "field"]

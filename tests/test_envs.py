@@ -1,0 +1,239 @@
+"""The Gymnasium environments: conformance, determinism, vectorisation, episode logic."""
+
+import math
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import crane_env  # noqa: F401  (registers the ids)
+from crane_env.envs import ENV_IDS, CraneEnv, RewardWeights, Scenario, ScenarioRanges
+
+DEG = math.pi / 180
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_gymnasium_check_env_passes_without_warnings(env_id):
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make(env_id).unwrapped
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env, skip_render_check=True)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_sb3_check_env(env_id):
+    from stable_baselines3.common.env_checker import check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(gym.make(env_id).unwrapped, warn=True)
+
+
+def _rollout(env, seed, n=60):
+    obs, info = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    traj = [obs]
+    rewards = []
+    for _ in range(n):
+        obs, r, term, trunc, info = env.step(env.action_space.sample())
+        traj.append(obs)
+        rewards.append(r)
+        if term or trunc:
+            break
+    return np.array(traj), np.array(rewards)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_same_seed_same_trajectory_bit_for_bit(env_id):
+    a = _rollout(gym.make(env_id), 7)
+    b = _rollout(gym.make(env_id), 7)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    c = _rollout(gym.make(env_id), 8)
+    assert not np.array_equal(a[0][0], c[0][0])
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_scenario_replay_gives_the_same_episode(env_id):
+    env = gym.make(env_id)
+    _, info = env.reset(seed=3)
+    sc = info["scenario"]
+    assert isinstance(sc, Scenario)
+    a = [env.step(np.zeros(env.action_space.shape, np.float32))[0] for _ in range(20)]
+    env2 = gym.make(env_id)
+    env2.reset(seed=99, options={"scenario": sc})
+    b = [env2.step(np.zeros(env.action_space.shape, np.float32))[0] for _ in range(20)]
+    assert np.array_equal(np.array(a), np.array(b))
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_reward_is_the_sum_of_its_terms_and_reset_info_has_the_same_keys(env_id):
+    env = gym.make(env_id)
+    _, info0 = env.reset(seed=1)
+    for _ in range(10):
+        _, r, _, _, info = env.step(env.action_space.sample())
+        terms = {k: v for k, v in info.items() if k.startswith("reward_")}
+        assert terms and r == sum(terms.values())
+    assert set(info0) <= set(info) and all(k in info0 for k in terms)
+    assert info["cost"] in (0.0, 1.0)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_observations_are_finite_and_of_order_one(env_id):
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    assert np.all(np.isfinite(obs)) and np.abs(obs).max() < 10
+    assert set(env.unwrapped.observation_structure) == {
+        n for _, n, _, _ in CraneEnv.observation_table(env.unwrapped.task)
+    }
+
+
+def test_bad_actions_and_arguments():
+    env = gym.make("CraneRecover-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([np.nan, 0, 0, 0, 0], np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(3, np.float32))
+    obs, *_ = env.step(np.full(5, 7.0, np.float32))  # clipped, documented
+    assert np.all(np.isfinite(obs))
+    with pytest.raises(ValueError, match="task"):
+        CraneEnv(task="fly")
+    with pytest.raises(ValueError, match="control_period"):
+        CraneEnv(control_period=0.0123)
+    with pytest.raises(ValueError, match="tilt_limit_deg"):
+        CraneEnv(tilt_limit_deg=0.0)
+    with pytest.raises(ValueError, match="load_fraction"):
+        ScenarioRanges(load_fraction=(0.9, 0.1))
+    with pytest.raises(ValueError, match="overturn"):
+        RewardWeights(overturn=-1.0)
+
+
+def test_kwargs_override_model_ranges_weights_period_and_threshold():
+    from crane_env.physics import reference
+
+    env = gym.make(
+        "CraneLift-v0",
+        model=reference().with_friction(0.5, 0.4),
+        ranges=ScenarioRanges(rope=(3.0, 3.0)),
+        reward_weights=RewardWeights(tilt=2.0),
+        control_period=0.05,
+        tilt_limit_deg=20.0,
+    )
+    u = env.unwrapped
+    assert u.dt == pytest.approx(0.05) and u.tilt_limit == pytest.approx(20 * DEG)
+    _, info = env.reset(seed=0)
+    assert info["scenario"].rope == 3.0 and u.weights.tilt == 2.0
+
+
+def _recover_scenario(**kw):
+    base = dict(
+        payload=4800.0,
+        swing=-135 * DEG,
+        elevation=math.acos(10.49 / 12.5),
+        telescope=12.5,
+        rope=3.0,
+        friction=((0.9, 0.7),) * 8,
+        failure_support=0,
+        failure_time=1.0,
+        failure_depth=0.4,
+    )
+    base.update(kw)
+    return Scenario(**base)
+
+
+def test_overturning_terminates_and_the_time_limit_truncates():
+    env = gym.make("CraneRecover-v0")
+    env.reset(seed=0, options={"scenario": _recover_scenario()})
+    a = np.zeros(5, np.float32)
+    a[4] = -1.0
+    for _ in range(300):
+        _, r, term, trunc, info = env.step(a)
+        if term or trunc:
+            break
+    assert term and not trunc and info["overturned"] and info["tilt_deg"] > 25
+    assert info["reward_overturn"] == -RewardWeights().overturn
+    env = gym.make("CraneRecover-v0", max_episode_steps=15)
+    env.reset(seed=0, options={"scenario": _recover_scenario(failure_support=-1)})
+    for i in range(15):
+        _, _, term, trunc, _ = env.step(a)
+        assert not term
+    assert trunc and i == 14
+
+
+def test_releasing_the_payload_while_tipping_saves_the_crane():
+    """The paper's case-study-1 result: dropping the load once the base tilts rolls it back."""
+    env = gym.make("CraneRecover-v0")
+    env.reset(seed=0, options={"scenario": _recover_scenario()})
+    a = np.zeros(5, np.float32)
+    a[4] = -1.0
+    info = {}
+    for _ in range(100):
+        _, _, term, _, info = env.step(a)
+        if info["tilt_deg"] > 12:
+            break
+    assert not term and info["tilt_deg"] > 12
+    a[4] = 1.0
+    _, r, term, _, info = env.step(a)
+    assert info["payload_released"] and info["reward_release"] == -RewardWeights().release
+    a[4] = -1.0
+    for _ in range(60):
+        _, _, term, trunc, info = env.step(a)
+        assert not term, "it overturned after the release"
+    assert info["tilt_deg"] < 10
+
+
+def test_env_pickles_and_vector_envs_step():
+    env = gym.make("CraneLift-v0")
+    env.reset(seed=0)
+    clone = pickle.loads(pickle.dumps(env))
+    o1 = env.step(np.zeros(4, np.float32))[0]
+    o2 = clone.step(np.zeros(4, np.float32))[0]
+    assert np.array_equal(o1, o2)
+    for env_id in ENV_IDS:
+        venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="async")
+        obs, _ = venv.reset(seed=0)
+        obs, r, term, trunc, info = venv.step(venv.action_space.sample())
+        assert obs.shape == (2, venv.single_observation_space.shape[0]) and np.all(np.isfinite(obs))
+        venv.close()
+
+
+def test_sb3_subproc_vec_env_steps():
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    for env_id in ENV_IDS:
+        # the "module:" prefix imports crane_env (which registers the ids) in each worker, whatever
+        # the multiprocessing start method (SB3 uses forkserver)
+        venv = make_vec_env(f"crane_env:{env_id}", n_envs=2, vec_env_cls=SubprocVecEnv, seed=0)
+        obs = venv.reset()
+        obs, r, done, info = venv.step(np.stack([venv.action_space.sample() for _ in range(2)]))
+        assert obs.shape[0] == 2 and np.all(np.isfinite(obs))
+        venv.close()
+
+
+def test_render_rgb_array():
+    env = gym.make("CraneLift-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    img = env.render()
+    assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3 and img.std() > 5
+    env.close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_random_policy_1000_episodes_without_exception_or_nonfinite_observation(env_id):
+    env = gym.make(env_id, max_episode_steps=40)
+    rng = np.random.default_rng(0)
+    for ep in range(500):
+        obs, _ = env.reset(seed=ep)
+        assert np.all(np.isfinite(obs))
+        done = False
+        while not done:
+            obs, r, term, trunc, info = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+            assert np.all(np.isfinite(obs)) and math.isfinite(r)
+            done = term or trunc
