@@ -159,10 +159,8 @@ def test_overturning_terminates_and_the_time_limit_truncates():
     assert info["reward_overturn"] == -RewardWeights().overturn
     env = gym.make("CraneRecover-v0", max_episode_steps=15)
     env.reset(seed=0, options={"scenario": _recover_scenario(failure_support=-1)})
-    for i in range(15):
-        _, _, term, trunc, _ = env.step(a)
-        assert not term
-    assert trunc and i == 14
+    flags = [env.step(a)[2:4] for _ in range(15)]
+    assert not any(t for t, _ in flags) and [tr for _, tr in flags] == [False] * 14 + [True]
 
 
 def test_releasing_the_payload_while_tipping_saves_the_crane():

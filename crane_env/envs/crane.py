@@ -187,7 +187,8 @@ class CraneEnv(gym.Env):
         frames = round(float(control_period) / self.physics_dt)
         if not math.isfinite(control_period) or frames < 1 or abs(frames * self.physics_dt - control_period) > 1e-9:
             raise ValueError(
-                f"control_period must be a positive multiple of the physics step {self.physics_dt} s, got {control_period!r}"
+                f"control_period must be a positive multiple of the physics step {self.physics_dt} s, "
+                f"got {control_period!r}"
             )
         self.frame_skip = frames
         if not 1.0 <= float(tilt_limit_deg) <= 80.0:
