@@ -11,7 +11,10 @@ def register_envs() -> None:
     _register()
 
 
-try:  # registering needs gymnasium; the physics core does not
-    register_envs()
-except ImportError:  # pragma: no cover
-    pass
+# registering needs gymnasium; the physics core (crane_env.physics) does not, and with
+# CRANE_ENV_NO_REGISTER=1 importing it pulls in neither gymnasium nor matplotlib
+if __import__("os").environ.get("CRANE_ENV_NO_REGISTER") != "1":
+    try:
+        register_envs()
+    except ImportError:  # pragma: no cover - gymnasium missing
+        pass

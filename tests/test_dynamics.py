@@ -89,5 +89,6 @@ def test_physics_core_imports_no_gymnasium_or_matplotlib():
     code = (
         "import sys, crane_env.physics; print(any(m.split('.')[0] in ('gymnasium', 'matplotlib') for m in sys.modules))"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    env = {**os.environ, "CRANE_ENV_NO_REGISTER": "1"}  # skip the env registration of crane_env/__init__
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
     assert out.stdout.strip() == "False"

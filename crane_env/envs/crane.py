@@ -24,8 +24,9 @@ from crane_env.envs.scenario import (
 )
 from crane_env.physics import Ground, Simulator, reference
 from crane_env.physics import layout as L
+from crane_env.physics.flat import observe_flat, step_and_observe_flat
 from crane_env.physics.model import N_SUPPORTS, SUPPORT_NAMES, CraneModel, Gravity, LuGre
-from crane_env.physics.outputs import OBS_EXTRA_N, OBS_RAW_N, observation_raw
+from crane_env.physics.outputs import OBS_EXTRA_N, OBS_RAW_N
 
 TASKS = ("lift", "recover")
 #: bound of every (scaled) observation entry; values beyond are clipped (an overturned crane)
@@ -395,18 +396,35 @@ class CraneEnv(gym.Env):
             released_now = True
             self._released = True
         sim = self.sim
-        if sim.status == L.STATUS_OK:
-            sim.command_valves(10.0 * a[:4])
-            status = sim.advance(self.dt)
-        else:
-            status = sim.status
+        status = sim.status
+        if status == L.STATUS_OK:
+            sim.drive[L.DRIVE_VOLTAGE] = 10.0 * a[:4]  # V; a is finite and clipped
+            # the physics steps and the observation in one compiled call
+            _, status = step_and_observe_flat(
+                sim.pflat,
+                sim.cfg,
+                sim.x,
+                sim.drive,
+                sim.wflat,
+                sim.out,
+                sim.dt,
+                self.frame_skip,
+                self._com,
+                self._hull,
+                self._p0,
+                self._yaw0,
+                self._prev_sway,
+                self.dt,
+                self._raw,
+            )
+            sim.status = int(status)
         if status != L.STATUS_OK:
             self._sim_error = {L.STATUS_NONFINITE: "non-finite state", L.STATUS_SINGULAR: "singular mass matrix"}.get(
                 status, f"status {status}"
             )
             obs = self._last_obs  # the last finite observation
         else:
-            obs = self._observe()
+            obs = self._scale_observation()
             if not np.all(np.isfinite(obs)):
                 self._sim_error = "non-finite observation"
                 obs = self._last_obs
@@ -459,20 +477,25 @@ class CraneEnv(gym.Env):
     def _observe(self) -> np.ndarray:
         """Observation from one compiled call (:func:`crane_env.physics.outputs.observation_raw`)."""
         sim = self.sim
-        raw = self._raw
-        observation_raw(
-            sim.params,
+        observe_flat(
+            sim.pflat,
             sim.x,
             sim.out,
-            sim.work,
+            sim.wflat,
             self._com,
             self._hull,
             self._p0,
             self._yaw0,
             self._prev_sway,
             self.dt,
-            raw,
+            self._raw,
         )
+        return self._scale_observation()
+
+    def _scale_observation(self) -> np.ndarray:
+        """Scale the raw values of the last compiled call into the observation (and keep the
+        sway for the next step's finite-difference rate)."""
+        raw = self._raw
         self._prev_sway[:] = raw[48:50]
         obs = self._obs
         n = OBS_RAW_N

@@ -484,7 +484,7 @@ class Params(NamedTuple):
     """
 
     dh: np.ndarray  # (7, 5) theta, d, a, alpha offsets of links 7..13, fixed pre-rotation Rx
-    jtype: np.ndarray  # (7,) int64: 0 revolute, 1 prismatic
+    jtype: np.ndarray  # (7,) 0.0 revolute, 1.0 prismatic (float: the arrays share one buffer)
     body_mass: np.ndarray  # (8,) kg, body 7 (frame 13) without payload
     body_com: np.ndarray  # (8, 3) m, in own frame
     body_inertia: np.ndarray  # (8, 3, 3) kg m^2 about CoG, own frame axes
@@ -507,7 +507,7 @@ def pack(model: CraneModel) -> Params:
     geo = model.geometry
     dh = np.array([[r.theta, r.d, r.a, r.alpha, 0.0] for r in geo.rows])
     dh[3, 4] = ROPE_CHART_ROTATION  # joint 10
-    jtype = np.array([0 if r.joint == "revolute" else 1 for r in geo.rows], dtype=np.int64)
+    jtype = np.array([0.0 if r.joint == "revolute" else 1.0 for r in geo.rows])
     mass = np.zeros(8)
     com = np.zeros((8, 3))
     inertia = np.zeros((8, 3, 3))
@@ -556,6 +556,13 @@ def pack(model: CraneModel) -> Params:
         ]
     )
     p = Params(dh, jtype, mass, com, inertia, sup_pos, kc, lugre, ground, model.gravity.vector(), servo, hyd, limits)
-    for a in p:
-        a.setflags(write=False)
-    return p
+    from crane_env.physics.flat import flat_params
+
+    return flat_params(p)[1]  # read-only views into one buffer (see flat.py)
+
+
+def pack_flat(model: CraneModel) -> tuple[np.ndarray, Params]:
+    """The flat parameter buffer of ``model`` and its Params of views (flat.py)."""
+    from crane_env.physics.flat import flat_params
+
+    return flat_params(pack(model))

@@ -24,8 +24,9 @@ from crane_env.physics.dynamics import (
     make_work,
     rnea,
 )
-from crane_env.physics.integrator import advance, evaluate, integrate_q, mechanical_energy
-from crane_env.physics.model import N_SUPPORTS, ROPE_CHART_ROTATION, CraneModel, Ground, pack, reference
+from crane_env.physics.flat import advance_flat, center_of_mass_flat, evaluate_flat, flat_work
+from crane_env.physics.integrator import evaluate, integrate_q, mechanical_energy
+from crane_env.physics.model import N_SUPPORTS, ROPE_CHART_ROTATION, CraneModel, Ground, pack_flat, reference
 from crane_env.physics.outputs import (
     base_rpy,
     center_of_mass,
@@ -101,8 +102,8 @@ class Simulator:
         self.dt = float(self.model.dt if dt is None else dt)
         if not (0.0 < self.dt <= 0.02) or not math.isfinite(self.dt):
             raise ValueError(f"dt must be in (0, 0.02] s, got {dt!r}")
-        self.params = pack(self.model)
-        self.work = make_work()
+        self.pflat, self.params = pack_flat(self.model)
+        self.wflat, self.work = flat_work()
         self.x = np.zeros(L.NX)
         self.cfg = np.ones(L.NC)
         self.drive = np.zeros(L.ND)
@@ -119,7 +120,7 @@ class Simulator:
         if not isinstance(model, CraneModel):
             raise ValueError(f"model must be a CraneModel, got {type(model).__name__}")
         self.model = model
-        self.params = pack(model)
+        self.pflat, self.params = pack_flat(model)
 
     def set_ground(self, grounds: Sequence[Ground]) -> None:
         """Replace the ground under the eight supports (takes effect now; re-packs params)."""
@@ -130,7 +131,7 @@ class Simulator:
             if not isinstance(g, Ground):
                 raise ValueError(f"grounds[{i}] must be a Ground, got {type(g).__name__}")
         self.model = self.model.replace(grounds=grounds)
-        self.params = pack(self.model)
+        self.pflat, self.params = pack_flat(self.model)
         self.x[L.TF] = [g.failure_time for g in grounds]
 
     def reset(
@@ -429,13 +430,12 @@ class Simulator:
         if self.status != L.STATUS_OK:
             return self.status
         n = int(round(duration / self.dt))
-        _, status = advance(self.params, self.cfg, self.x, self.drive, self.work, self.out, self.dt, n)
+        _, status = advance_flat(self.pflat, self.cfg, self.x, self.drive, self.wflat, self.out, self.dt, n)
         self.status = int(status)  # ``advance`` ended by evaluating the outputs at the final state
         return self.status
 
     def _refresh(self) -> None:
-        evaluate(self.params, self.cfg, self.x, self.drive, self.work, self.out)
-        center_of_mass(self.params, self.x[L.PAYLOAD], self.work, self._com)
+        evaluate_flat(self.pflat, self.cfg, self.x, self.drive, self.wflat, self.out)
 
     # ------------------------------------------------------------------ outputs
     @property
@@ -572,7 +572,7 @@ class Simulator:
     @property
     def center_of_mass(self) -> np.ndarray:
         """Centre of mass of the machine with its payload, world, m."""
-        center_of_mass(self.params, self.x[L.PAYLOAD], self.work, self._com)
+        center_of_mass_flat(self.pflat, self.x[L.PAYLOAD], self.wflat, self._com)
         return self._com.copy()
 
     @property
@@ -587,7 +587,7 @@ class Simulator:
 
     def stability(self) -> Stability:
         """Stability margin, force-angle measure, centre of pressure, support polygon."""
-        center_of_mass(self.params, self.x[L.PAYLOAD], self.work, self._com)
+        center_of_mass_flat(self.pflat, self.x[L.PAYLOAD], self.wflat, self._com)
         margin, fa, cx, cy, n = stability(self.work.cpos, self.out, self._com, self._hull)
         return Stability(float(margin), float(fa), (float(cx), float(cy)), tuple(int(i) for i in self._hull[:n]))
 
