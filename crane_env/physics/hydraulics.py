@@ -69,6 +69,11 @@ from crane_env.physics.layout import (
 
 #: laminar transition pressure of the regularised orifice law, Pa
 P_LAMINAR = 2.0e4
+#: weight of the step's end in the pressure-velocity coupling (1 = backward Euler, as the rest of
+#: the step). 1/2 (trapezoidal, no numerical damping of the oil-column modes) was tried and is
+#: unstable against the backward-Euler mechanics; see the open accuracy defect in
+#: tests/test_hydraulics_accuracy.py
+PRESSURE_COUPLING_THETA = 1.0
 
 
 def _pos(owner: str, name: str, value: float, allow_zero: bool = False) -> float:
@@ -89,9 +94,13 @@ class Valve:
     overlap: float = 0.1
     bypass_closed: float = 0.8
     tau_c: float = 0.03  # s
+    # anti-cavitation make-up check valves from tank into each chamber [assumed]; an overrunning
+    # load (a fast-lowered winch) can still pull a chamber below 0 Pa absolute (no vapour
+    # pressure floor in this model)
+    a_makeup: float = 6.87e-5  # m^2
 
     def __post_init__(self):
-        for f in ("a_max", "a_bypass", "tau_c"):
+        for f in ("a_max", "a_bypass", "tau_c", "a_makeup"):
             _pos("Valve", f, getattr(self, f))
         if not 0.0 <= self.overlap < 0.5:
             raise ValueError(f"Valve.overlap must be in [0, 0.5), got {self.overlap!r}")
@@ -235,9 +244,9 @@ H_QMAX, H_TAUP, H_PREL, H_PPORT, H_KREL, H_PE, H_BETA, H_K = 0, 1, 2, 3, 4, 5, 6
 H_DRUM_M, H_DRUM_R, H_ROPE_K, H_ROPE_C, H_TEL0 = 8, 9, 10, 11, 12
 H_BOOM = 13  # cabin eye (2), along, below, X_min
 H_PUMP = 18  # 5 vertices (p, q) = 10 values
-H_VALVE = 28  # 4 x (a_max, a_bypass, overlap, bypass_closed, tau_c) = 20
-H_ACT = 48  # 4 x (A1, A2, stroke, gear, hose, extra_inertia) = 24
-NH = 72
+H_VALVE = 28  # 4 x (a_max, a_bypass, overlap, bypass_closed, tau_c, a_makeup) = 24
+H_ACT = 52  # 4 x (A1, A2, stroke, gear, hose, extra_inertia) = 24
+NH = 76
 
 
 def pack_hydraulics(h: Hydraulics) -> np.ndarray:
@@ -268,7 +277,14 @@ def pack_hydraulics(h: Hydraulics) -> np.ndarray:
         )
     a[H_PUMP : H_PUMP + 10] = h.pump_curve_points().reshape(-1)
     for j, v in enumerate(h.valves):
-        a[H_VALVE + 5 * j : H_VALVE + 5 * j + 5] = (v.a_max, v.a_bypass, v.overlap, v.bypass_closed, v.tau_c)
+        a[H_VALVE + 6 * j : H_VALVE + 6 * j + 6] = (
+            v.a_max,
+            v.a_bypass,
+            v.overlap,
+            v.bypass_closed,
+            v.tau_c,
+            v.a_makeup,
+        )
     for j, act in enumerate((h.swing, h.boom, h.telescope, h.winch)):
         stroke = act.stroke if act.kind == "cylinder" else 0.0
         extra = act.gear**2 * h.motor_inertia if (j == 0) else 0.0  # swing motor inertia on q7
@@ -300,7 +316,7 @@ def valve_areas(hyd, j, xsp):
     a_in feeds the chamber selected by the sign of xsp, a_out drains the other one; zero
     inside the overlap (ports blocked in neutral); the bypass a_e shuts linearly.
     """
-    o = H_VALVE + 5 * j
+    o = H_VALVE + 6 * j
     amax, abyp, ov, bc = hyd[o], hyd[o + 1], hyd[o + 2], hyd[o + 3]
     s = abs(xsp)
     f = (s - ov) / (1.0 - ov)
@@ -430,7 +446,7 @@ def chamber_volumes(hyd, j, X):
 
 
 @njit
-def hydraulic_forces(hyd, x, w, out, dt):
+def hydraulic_forces(hyd, x, drive, w, out, dt):
     """Hydraulic forces B F of the four functions into w.Qc, and the implicit extras
     (w.hc[2 j, 3]: diagonal increment of the velocity matrix, w.hc[2 j + 1, 3]: right-hand
     side increment) for ``hydraulic_implicit``. Returns the energy rates (pump, dissipation,
@@ -438,10 +454,12 @@ def hydraulic_forces(hyd, x, w, out, dt):
 
     Per chamber k, eq. 12/13/18/19 reads dP_k/dt = g_k = beta / V_k (Q_k - s_k A_k B v_j) with
     Q_k the net inflow (valve, reliefs, make-up) and s_k = +1 (chamber 1) / -1 (chamber 2).
-    Linearly implicit: dP_k = dt (g_k + dg_k/dv dv) / (1 - dt dg_k/dP_k); the force
-    B (A_1 P_1 - A_2 P_2) at the step's end then adds dt^2 B^2 sum_k A_k^2 beta / V_k /
-    (1 - dt g_P) to the diagonal of the velocity system. Per-chamber factors go to w.hc for
-    ``hydraulic_update``. Flows and pressures for the outputs go to ``out``.
+    Linearly implicit: dP_k = dt (g_k + theta dg_k/dv dv) / (1 - dt dg_k/dP_k) (the actuator
+    speed at v + theta dv, the flows' pressure dependence at the step's end); the mechanics
+    sees the force B (A_1 P_1 - A_2 P_2) at P + theta dP, which adds theta^2 dt^2 B^2 sum_k
+    A_k^2 beta / V_k / (1 - dt g_P) to the diagonal of the velocity system. theta =
+    PRESSURE_COUPLING_THETA. The valve areas are taken at the spool's end-of-step position.
+    Per-chamber factors go to w.hc for ``hydraulic_update``. Flows and pressures for the outputs go to ``out``.
     """
     k = hyd[H_K]
     pe = hyd[H_PE]
@@ -462,6 +480,10 @@ def hydraulic_forces(hyd, x, w, out, dt):
         P1 = x[IPCH + 2 * j]
         P2 = x[IPCH + 1 + 2 * j]
         xsp = x[IXSP + j]
+        if dt > 0.0:
+            # orifice areas at the step's end: the spool's exact first-order step (eq. 21)
+            target = 0.1 * min(max(drive[2 + j], -10.0), 10.0)
+            xsp = target + (xsp - target) * math.exp(-dt / hyd[H_VALVE + 6 * j + 4])
         a_in, a_out, a_e = valve_areas(hyd, j, xsp)
         fed_is_1 = xsp >= 0.0
         p_fed = P1 if fed_is_1 else P2
@@ -479,7 +501,7 @@ def hydraulic_forces(hyd, x, w, out, dt):
         else:
             q1, d1, q2, d2 = q_dr, dq_dr, q_fed, dq_fed
         # port reliefs to tank and anti-cavitation make-up from tank (check valves)
-        amax = hyd[H_VALVE + 5 * j]
+        amax = hyd[H_VALVE + 6 * j + 5]  # make-up valve area
         for side in range(2):
             P = P1 if side == 0 else P2
             qrel, drel = relief(hyd, P, pport)
@@ -507,8 +529,9 @@ def hydraulic_forces(hyd, x, w, out, dt):
         if j == 0 or j == 3:
             F = A1 * (P1 - P2)  # motors: torque n D_m (P_1 - P_2), eq. 20 (B carries n)
         w.Qc[vj] += B * F
-        w.hc[2 * j, 3] = dt * B * B * (A1 * A1 * c1 * beta / V1 + A2 * A2 * c2 * beta / V2)
-        w.hc[2 * j + 1, 3] = dt * B * (A1 * c1 * g1 - A2 * c2 * g2)
+        th = PRESSURE_COUPLING_THETA
+        w.hc[2 * j, 3] = th * th * dt * B * B * (A1 * A1 * c1 * beta / V1 + A2 * A2 * c2 * beta / V2)
+        w.hc[2 * j + 1, 3] = th * dt * B * (A1 * c1 * g1 - A2 * c2 * g2)
         out[ITAU + j] = B * F
         # outputs
         out[IHPS + j] = ps
@@ -559,7 +582,7 @@ def hydraulic_rates(hyd, x, drive, w, xdot):
         xdot[IPCH + 2 * j] = w.hc[2 * j, 1]
         xdot[IPCH + 1 + 2 * j] = w.hc[2 * j + 1, 1]
         u = min(max(drive[2 + j], -10.0), 10.0)
-        xdot[IXSP + j] = (0.1 * u - x[IXSP + j]) / hyd[H_VALVE + 5 * j + 4]
+        xdot[IXSP + j] = (0.1 * u - x[IXSP + j]) / hyd[H_VALVE + 6 * j + 4]
         p_sum += x[IPS + j]
     xdot[IQP] = (pump_flow_target(hyd, p_sum) - x[IQP]) / hyd[H_TAUP]
 
@@ -578,12 +601,13 @@ def hydraulic_update(hyd, x, drive, w, dt):
         dv = w.dv[vj]
         c1, g1, bv1 = w.hc[2 * j, 0], w.hc[2 * j, 1], w.hc[2 * j, 2]
         c2, g2, bv2 = w.hc[2 * j + 1, 0], w.hc[2 * j + 1, 1], w.hc[2 * j + 1, 2]
-        x[IPCH + 2 * j] += c1 * (g1 - bv1 * A1 * B * dv)
-        x[IPCH + 1 + 2 * j] += c2 * (g2 + bv2 * A2 * B * dv)
+        th = PRESSURE_COUPLING_THETA
+        x[IPCH + 2 * j] += c1 * (g1 - th * bv1 * A1 * B * dv)
+        x[IPCH + 1 + 2 * j] += c2 * (g2 + th * bv2 * A2 * B * dv)
         # spool, eq. 21: tau_c dx/dt = k_sp u - x, k_sp = 0.1 1/V, u saturated at +-10 V
         u = min(max(drive[2 + j], -10.0), 10.0)
         target = 0.1 * u
-        tau = hyd[H_VALVE + 5 * j + 4]
+        tau = hyd[H_VALVE + 6 * j + 4]
         x[IXSP + j] = target + (x[IXSP + j] - target) * math.exp(-dt / tau)
         p_sum += x[IPS + j]
     qt = pump_flow_target(hyd, p_sum)

@@ -58,6 +58,7 @@ from crane_env.physics.dynamics import (
     spatial_inertias,
 )
 from crane_env.physics.hydraulics import (
+    H_ACT,
     H_DRUM_M,
     H_ROPE_C,
     H_ROPE_K,
@@ -215,7 +216,7 @@ def _drive_inertia(prm, x, drive, w):
         w.vel[i] = x[14 + i]
     if drive[0] == 2.0:
         w.M[13, 13] = prm.hyd[H_DRUM_M]
-        w.M[6, 6] += prm.hyd[48 + 5]
+        w.M[6, 6] += prm.hyd[H_ACT + 5]  # swing motor inertia n^2 J_m
         w.vel[13] = x[ILDD]
     else:
         w.M[13, 13] = 1.0
@@ -303,7 +304,7 @@ def _solve(prm, cfg, x, drive, w, out, dt):
         joint_stops(prm, x, w, True)
         drive_forces(prm, x, drive, t + dt, w, out, True)
         if hydraulic:  # eqs. 9-21
-            ep, ed, ew = hydraulic_forces(prm.hyd, x, w, out, dt)
+            ep, ed, ew = hydraulic_forces(prm.hyd, x, drive, w, out, dt)
         # 4. dynamics, linearly implicit: (M + dt D + dt^2 K) dv = dt (f - b - dt K v)
         for i in range(NVE):
             s = w.Qc[i] - w.b[i]
@@ -400,7 +401,7 @@ def evaluate(prm, cfg, x, drive, w, out):
     joint_stops(prm, x, w, False)
     drive_forces(prm, x, drive, x[T], w, out, False)
     if drive[0] == 2.0:
-        hydraulic_forces(prm.hyd, x, w, out, 0.0)
+        hydraulic_forces(prm.hyd, x, drive, w, out, 0.0)
 
 
 @njit
@@ -447,7 +448,7 @@ def derivatives(prm, cfg, x, drive, w, out, xdot):
     drive_forces(prm, x, drive, t, w, out, False)
     hydraulic = drive[0] == 2.0
     if hydraulic:
-        ep, ed, ew = hydraulic_forces(prm.hyd, x, w, out, 0.0)
+        ep, ed, ew = hydraulic_forces(prm.hyd, x, drive, w, out, 0.0)
         xdot[IEN] = ep
         xdot[IEN + 1] = ed
         xdot[IEN + 2] = ew
