@@ -235,3 +235,23 @@ def test_random_policy_1000_episodes_without_exception_or_nonfinite_observation(
             obs, r, term, trunc, info = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
             assert np.all(np.isfinite(obs)) and math.isfinite(r)
             done = term or trunc
+
+
+def test_bench_env_runs_and_prints_its_figures():
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    r = subprocess.run(
+        [sys.executable, str(root / "benchmarks" / "bench_env.py"), "--steps", "40"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=root,
+    )
+    assert r.returncode == 0, r.stderr
+    for env_id in ENV_IDS:
+        assert re.search(rf"^env layer overhead \(%\) \({env_id}\): -?[0-9.]+$", r.stdout, re.M), r.stdout
+        assert re.search(rf"^env steps per second \({env_id}\): [0-9.]+$", r.stdout, re.M)

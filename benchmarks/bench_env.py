@@ -1,0 +1,120 @@
+"""Speed of the Gymnasium layer: env steps per second against the raw simulator on the same work.
+
+Run from the repository root::
+
+    python benchmarks/bench_env.py            # about a minute
+    python benchmarks/bench_env.py --quick    # smoke test
+
+For each id, random actions (seeded) are applied for a number of control steps, episodes reset
+as they end. The same sequence is then replayed on the bare :class:`crane_env.physics.Simulator`
+of the env: each episode restored to its start state, the same valve voltages set with
+``command_valves`` and ``advance(control_period)`` called. Both runs simulate the same seconds
+along the same trajectories, so ``env layer overhead`` (env time / simulator time - 1) is what
+the env adds: observation, reward terms, info, checks. Resets are timed separately. One figure a
+line as ``name: value``; single thread, pinned to one core where the OS allows it.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+
+def measure(env_id: str, n_steps: int, seed: int = 0) -> dict[str, float]:
+    import gymnasium as gym
+
+    import crane_env  # noqa: F401
+
+    env = gym.make(env_id).unwrapped  # the bare env: no TimeLimit/checker wrappers in the timing
+    rng = np.random.default_rng(seed)
+    limit = gym.spec(env_id).max_episode_steps
+    env.reset(seed=seed)
+    for _ in range(3):  # compile / warm
+        env.step(env.action_space.sample())
+    # 1. the env, recording each episode's start state and actions
+    episodes = []
+    t_reset = 0.0
+    t_env = 0.0
+    steps = 0
+    ep = 0
+    while steps < n_steps:
+        t0 = time.perf_counter()
+        env.reset(seed=seed + ep)
+        t_reset += time.perf_counter() - t0
+        start = (env.sim.x.copy(), env.sim.drive.copy(), env.sim.model)
+        actions = rng.uniform(-1, 1, (limit,) + env.action_space.shape).astype(np.float32)
+        if actions.shape[1] == 5:
+            actions[:, 4] = -1.0  # no release: same physics in both runs
+        k = 0
+        t0 = time.perf_counter()
+        while k < limit and steps < n_steps:
+            _, _, term, _, _ = env.step(actions[k])
+            k += 1
+            steps += 1
+            if term:
+                break
+        t_env += time.perf_counter() - t0
+        episodes.append((start, actions[:k]))
+        ep += 1
+    # 2. the same work on the bare simulator
+    sim = env.sim
+    t_sim = 0.0
+    for (x0, d0, model), acts in episodes:
+        sim.set_model(model)
+        sim.reset(drive="hydraulic")
+        sim.set_state(x0)
+        sim.drive[:] = d0
+        t0 = time.perf_counter()
+        for a in acts:
+            sim.command_valves(10.0 * a[:4])
+            sim.advance(env.dt)
+        t_sim += time.perf_counter() - t0
+    sim_seconds = steps * env.dt
+    return {
+        "env steps per second": steps / t_env,
+        "simulator steps per second (same simulated time)": steps / t_sim,
+        "env layer overhead (%)": 100.0 * (t_env / t_sim - 1.0),
+        "real-time factor (env)": sim_seconds / t_env,
+        "reset time (ms)": 1e3 * t_reset / len(episodes),
+        "episodes": len(episodes),
+    }
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="few steps (smoke test)")
+    ap.add_argument("--steps", type=int, default=None, help="control steps per id")
+    ap.add_argument("--json", metavar="PATH")
+    args = ap.parse_args(argv)
+    if hasattr(os, "sched_setaffinity"):
+        try:
+            os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+        except OSError:
+            pass
+    n = args.steps or (200 if args.quick else 5000)
+    figures = {}
+    for env_id in ("CraneLift-v0", "CraneRecover-v0"):
+        for name, v in measure(env_id, n).items():
+            key = f"{name} ({env_id})"
+            figures[key] = v
+            print(f"{key}: {v:.1f}" if isinstance(v, float) else f"{key}: {v}", flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps(figures, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
