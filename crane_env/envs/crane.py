@@ -31,6 +31,8 @@ from crane_env.physics.outputs import OBS_EXTRA_N, OBS_RAW_N
 TASKS = ("lift", "recover")
 #: bound of every (scaled) observation entry; values beyond are clipped (an overturned crane)
 OBS_BOUND = 50.0
+#: seconds a Recover episode's start motion runs before the agent's first observation
+PREROLL = 0.5
 
 #: observation entries: (name, unit, scale) -- value in the observation = physical / scale
 _OBS_COMMON = (
@@ -134,8 +136,13 @@ class CraneEnv(gym.Env):
     ## Starting State
     A settled crane (static equilibrium: support deflections, rope plumb, chamber pressures
     holding the loads) in the episode's scenario: payload as a share of the pose's static
-    tipping payload, friction from the paper's three levels, a small site slope, and (Recover)
-    a valve already open so the crane moves. ``reset(options={"scenario": Scenario(...)})``
+    tipping payload, friction from the paper's three levels, a small site slope, and (Recover,
+    most episodes) a valve already open: that start motion runs for ``PREROLL`` = 0.5 s before
+    the first observation, so the spools (which follow the levers, x_sp = 0.1 u at rest) and
+    the joint rates show it; an action equal to the observed spool positions keeps the levers
+    where they are. Valves are open-center with a 10 % overlap: an actuator moves only once the
+    bypass has closed enough for the supply pressure to exceed its load (typically from
+    0.2-0.5 of full voltage), as on the real machine. ``reset(options={"scenario": Scenario(...)})``
     replays a scenario; ``info["scenario"]`` holds the one drawn.
 
     ## Episode End
@@ -261,7 +268,7 @@ class CraneEnv(gym.Env):
         t_f = math.inf
         if rng.random() < r.failure_probability:
             fail = -2  # chosen below: a loaded outrigger
-            t_f = uniform(rng, r.failure_time)
+            t_f = max(uniform(rng, r.failure_time), 2 * PREROLL)
         depth = uniform(rng, r.failure_depth)
         scale = uniform(rng, r.failure_scale)
         shape = uniform(rng, r.failure_shape)
@@ -369,6 +376,10 @@ class CraneEnv(gym.Env):
                 drive="hydraulic",
             )
         self.sim.command_valves(sc.initial_voltages)
+        if any(v != 0.0 for v in sc.initial_voltages):
+            # the crane is already moving when the agent takes over: run the start motion for
+            # PREROLL s so spools, joint rates and sway show it (failures come later)
+            self.sim.advance(PREROLL)
         self._p0 = self.sim.x[L.Q_POS].copy()
         self._yaw0 = float(self.sim.base_rpy[2])
         self._target = np.array(sc.target, dtype=np.float64)

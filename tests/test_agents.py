@@ -1,0 +1,173 @@
+"""Scripted operators do what they claim on constructed scenarios (observation-only)."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import crane_env  # noqa: F401
+from agents import (
+    DropLoadOnTilt,
+    LoadMomentLimiter,
+    NoAction,
+    RaiseBoomOnTilt,
+    RetractAndRaise,
+    StopOnTilt,
+    make_policy,
+)
+from crane_env.envs.scenario import Scenario
+
+DEG = math.pi / 180
+
+
+def _recover_scenario(**kw):
+    """The tipping scenario of tests/test_envs.py: outrigger a fails at 1 s."""
+    base = dict(
+        payload=4800.0,
+        swing=-135 * DEG,
+        elevation=math.acos(10.49 / 12.5),
+        telescope=12.5,
+        rope=3.0,
+        friction=((0.9, 0.7),) * 8,
+        failure_support=0,
+        failure_time=1.0,
+        failure_depth=0.4,
+    )
+    base.update(kw)
+    return Scenario(**base)
+
+
+def _rollout(env, policy, scenario, steps=120):
+    obs, info = env.reset(options={"scenario": scenario})
+    rows = []
+    for k in range(steps):
+        a, _ = policy.predict(obs, episode_start=np.array([k == 0]))
+        rows.append((info["tilt_deg"], a.copy(), obs.copy()))
+        obs, _, term, trunc, info = env.step(a)
+        if term or trunc:
+            break
+    return rows, info
+
+
+@pytest.fixture(scope="module")
+def recover():
+    env = gym.make("CraneRecover-v0")
+    yield env
+    env.close()
+
+
+def test_drop_load_releases_only_past_15_degrees(recover):
+    rows, info = _rollout(recover, DropLoadOnTilt(recover), _recover_scenario())
+    tilts = np.array([t for t, _, _ in rows])
+    release = np.array([a[4] > 0 for _, a, _ in rows])
+    assert release.any() and info["payload_released"]
+    first = int(np.argmax(release))
+    assert tilts[first] > 15.0 and np.all(tilts[:first] <= 15.0 + 1e-9)
+    assert np.all([np.all(a[:4] == 0) for _, a, _ in rows])
+
+
+def test_observed_tilt_matches_the_env(recover):
+    pol = NoAction(recover)
+    rows, _ = _rollout(recover, pol, _recover_scenario(), steps=25)
+    for tilt, _, obs in rows:
+        assert math.degrees(pol.obs.tilt(obs[None])[0]) == pytest.approx(tilt, abs=1e-3)
+
+
+def test_stop_zeroes_every_valve_and_reports_the_trigger(recover):
+    pol = StopOnTilt(recover)
+    rows, _ = _rollout(recover, pol, _recover_scenario())
+    assert all(np.all(a[:4] == 0) and a[4] < 0 for _, a, _ in rows)
+    assert pol.triggered() == [True]
+
+
+@pytest.mark.parametrize(
+    "cls, expected", [(RaiseBoomOnTilt, {1: 1.0}), (RetractAndRaise, {1: 1.0, 2: -1.0})], ids=["raise", "retract"]
+)
+def test_tilt_responses_act_once_tilting_and_latch(recover, cls, expected):
+    pol = cls(recover, threshold_deg=5.0)
+    rows, _ = _rollout(recover, pol, _recover_scenario())
+    want = np.zeros(5)
+    want[4] = -1.0
+    for j, v in expected.items():
+        want[j] = v
+    triggered = False
+    for tilt, a, _ in rows:
+        triggered = triggered or tilt > 5.0
+        np.testing.assert_array_equal(a, want if triggered else np.r_[0, 0, 0, 0, -1.0])
+    assert triggered
+
+
+def test_episode_start_clears_the_latch(recover):
+    pol = RaiseBoomOnTilt(recover)
+    tipped = np.zeros(recover.observation_space.shape, np.float32)
+    tipped[recover.unwrapped.observation_structure["base_roll"]] = 0.5  # 0.1 rad
+    assert pol.predict(tipped)[0][1] == 1.0
+    upright = np.zeros_like(tipped)
+    assert pol.predict(upright)[0][1] == 1.0  # latched
+    assert pol.predict(upright, episode_start=np.array([True]))[0][1] == 0.0
+    batch, _ = pol.predict(np.stack([tipped, upright]), episode_start=np.array([True, True]))
+    assert batch.shape == (2, 5) and batch[0, 1] == 1.0 and batch[1, 1] == 0.0
+
+
+class _BoomDown:
+    """Always luffs the boom down (raises the load moment)."""
+
+    n_actions = 5
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        a = np.zeros((np.atleast_2d(obs).shape[0], 5), np.float32)
+        a[:, 1], a[:, 4] = -1.0, -1.0
+        return (a[0] if np.ndim(obs) == 1 else a), state
+
+
+def test_limiter_blocks_boom_down_past_its_share(recover):
+    sc = _recover_scenario(failure_support=-1, payload=3500.0)
+    lim = LoadMomentLimiter(_BoomDown(), recover, share=0.85)
+    assert lim.inradius == pytest.approx(2.9)
+    free, info_free = _rollout(recover, _BoomDown(), sc, steps=150)
+    limited, info_lim = _rollout(recover, lim, sc, steps=150)
+    threshold = (1 - 0.85) * lim.inradius
+    # without the limiter the boom goes down to its stop and the margin passes the threshold;
+    # with it, boom-down passes while the share is unused and is blocked once it is reached
+    assert min(o[29] for _, _, o in free) < threshold
+    boom = np.array([a[1] for _, a, _ in limited])
+    first = int(np.argmax(boom == 0.0))
+    assert boom[0] == -1.0 and 0 < first < 20 and np.all(boom[first:] == 0.0)
+    assert limited[first][2][29] * 1.0 < threshold <= limited[0][2][29]
+    assert not info_lim["overturned"] and info_lim["tilt_deg"] < 2
+    el = recover.unwrapped.observation_structure["boom_elevation"]
+    assert limited[-1][2][el] > free[-1][2][el] + 0.05  # the boom stopped higher
+
+
+def test_make_policy_names_and_errors(recover):
+    for name in ("no-action", "stop", "raise-boom", "drop-load", "retract-raise"):
+        a, _ = make_policy(name, recover).predict(np.zeros(recover.observation_space.shape, np.float32))
+        assert a.shape == (5,) and recover.action_space.contains(a)
+    with pytest.raises(ValueError, match="drop-load"):
+        make_policy("drop-laod", recover)
+    with pytest.raises(FileNotFoundError):
+        make_policy("runs/nothing/best_model.zip", recover)
+    lift = gym.make("CraneLift-v0")
+    with pytest.raises(ValueError, match="release"):
+        make_policy("drop-load", lift)
+    with pytest.raises(ValueError, match="CraneLift"):
+        make_policy("lift", recover)
+    for name in ("lift", "lift-limited"):
+        obs, _ = lift.reset(seed=10_000)
+        a, _ = make_policy(name, lift).predict(obs)
+        assert a.shape == (4,) and lift.action_space.contains(a)
+
+
+def test_no_action_keeps_the_levers_so_a_moving_crane_keeps_moving(recover):
+    """Recover starts moving (the start motion runs before the first observation): 'no action'
+    leaves the swing lever where it is; the spool observation shows it."""
+    sc = _recover_scenario(failure_support=-1, payload=1000.0, initial_voltages=(6.0, 0.0, 0.0, 0.0))
+    obs, _ = recover.reset(options={"scenario": sc})
+    st = recover.unwrapped.observation_structure
+    assert obs[st["spool_swing"]] == pytest.approx(0.6, abs=0.01)
+    pol = NoAction(recover)
+    for _ in range(20):
+        a, _ = pol.predict(obs)
+        obs, *_ = recover.step(a)
+    assert a[0] == pytest.approx(0.6, abs=0.01) and obs[st["swing_rate"]] > 0.1
