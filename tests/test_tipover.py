@@ -175,3 +175,15 @@ def test_paper_coordinates_of_the_base_and_their_rates():
     integrate_q(x1, 1e-5)
     sim.set_state(x1)
     np.testing.assert_allclose((sim.q - q0)[:6] / 1e-5, qd[:6], rtol=1e-3, atol=1e-6)
+
+
+def test_sway_signs():
+    """In-plane sway is positive with the hook out beyond the tip (away from the swing axis)."""
+    sim = Simulator()
+    sim.reset(swing=math.pi, elevation=40 * DEG, telescope=10.0, rope=5.0, payload=0.0)
+    q10 = sim.x[10]
+    for d in (0.05, -0.05):
+        sim.x[10] = q10 + d
+        sim._refresh()
+        radial = np.dot((sim.hook_position - sim.boom_tip)[:2], sim.boom_tip[:2] / np.linalg.norm(sim.boom_tip[:2]))
+        assert np.sign(sim.sway[0]) == np.sign(radial) and abs(sim.sway[0]) == pytest.approx(0.05, rel=0.05)

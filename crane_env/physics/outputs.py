@@ -275,10 +275,10 @@ def observation_raw(prm, x, out, w, com, hull, p0, yaw0, prev_sway, period, res)
         gn = 1.0
     dx, dy, dz = g[0] / gn, g[1] / gn, g[2] / gn  # down
     lx, ly, lz = w.R[1, 0, 2], w.R[1, 1, 2], w.R[1, 2, 2]  # luff axis z7
-    # outward = luff x up (up = -down)
-    ox = ly * -dz - lz * -dy
-    oy = lz * -dx - lx * -dz
-    oz = lx * -dy - ly * -dx
+    # outward (away from the swing axis) = up x luff (up = -down)
+    ox = -(ly * -dz - lz * -dy)
+    oy = -(lz * -dx - lx * -dz)
+    oz = -(lx * -dy - ly * -dx)
     on = math.sqrt(ox * ox + oy * oy + oz * oz)
     if on > 0.0:
         ox, oy, oz = ox / on, oy / on, oz / on

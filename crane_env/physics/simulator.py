@@ -495,7 +495,7 @@ class Simulator:
         rope = rope / n
         down = self.params.gravity / max(np.linalg.norm(self.params.gravity), 1e-12)
         luff = w.R[1][:, 2]  # z7, horizontal luff axis
-        out = np.cross(luff, -down)  # outward horizontal in the luffing plane (boom side)
+        out = np.cross(-down, luff)  # horizontal in the luffing plane, away from the swing axis
         out /= max(np.linalg.norm(out), 1e-12)
         return np.array([math.atan2(rope @ out, rope @ down), math.atan2(-(rope @ luff), rope @ down)])
 

@@ -1,0 +1,873 @@
+"""The paper's four case studies as runnable scenarios (full model: hydraulic drive, valves
+driven by voltage schedules, no kinematic shortcuts).
+
+Each case is a frozen dataclass holding its pose and operator schedule; every value the paper
+does not give is a *calibration*, recorded next to the field with the reason. ``run_case(n,
+variant)`` simulates one variant and returns a :class:`Run` (time histories as numpy arrays);
+``outcomes(n, runs)`` measures the case's outcomes; ``PAPER`` holds the paper's reported
+figures and the bands our outcomes are checked against (stated once, here).
+
+Conventions (see ``crane_env/physics/outputs.py``): base roll is about the carrier's long axis
+x6 (positive lifts the left side), pitch about y6 (positive nose down), yaw about the vertical.
+Tipping over the left edge a-c is negative roll, over the rear edge c-d negative pitch, over the
+front edge a-b positive pitch. Supports: a, b, c, d outriggers (front-left, front-right,
+rear-left, rear-right), e, f front wheels (left, right), g, h rear wheels (left, right).
+Swing q7 = 0 points the boom over the rear, q7 = 180 deg over the front, -90 deg over the left.
+Voltages: positive swings counter-clockwise seen from above, raises the boom.
+
+All angles in fields named ``*_deg`` are degrees; everything else is SI.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+SUPPORT_LABELS = ("a", "b", "c", "d", "e", "f", "g", "h")
+G = 9.81
+
+# --------------------------------------------------------------------------- thresholds
+#: a run has overturned when its final base tilt exceeds this (deg)
+OVERTURNED_TILT_DEG = 30.0
+#: a support "carries load" over a window when its mean normal force is at least this share of
+#: the machine's weight (payload included): 1 % of ~250 kN is 2.5 kN, well above the noise of a
+#: rocking carrier and well below any support that really helps to hold the crane
+CARRY_SHARE = 0.01
+#: window before the ground failure (case 1) and at the end of a run, s; 4 s spans at least one
+#: period of the hook's sway (3 m rope: 3.5 s), so a rocking carrier is averaged over a cycle
+BEFORE_WINDOW_S = 1.0
+FINAL_WINDOW_S = 4.0
+#: case 1: the support set that carries the crane when its tilt first passes this is the
+#: tipping edge (deg)
+TIP_EDGE_TILT_DEG = 5.0
+#: record interval of the time histories (s); the operator reacts at this granularity
+RECORD_DT = 0.01
+
+
+# --------------------------------------------------------------------------- paper bands
+@dataclass(frozen=True)
+class PaperFigure:
+    """One outcome the paper reports, and the band ours must fall in (stated once, here)."""
+
+    paper: str  # the paper's wording
+    lo: float
+    hi: float
+    unit: str
+    why: str  # why this band
+
+    def holds(self, value: float) -> bool:
+        return self.lo <= value <= self.hi
+
+    @property
+    def band_text(self) -> str:
+        unit = f" {self.unit}" if self.unit else ""
+        if self.lo == 0.0:
+            return f"<= {self.hi:.3g}{unit}"
+        return f"[{self.lo:.3g}, {self.hi:.3g}]{unit}"
+
+
+#: The paper's reported outcomes ("Simulation Studies") and the accepted bands. Bands are not to
+#: be widened to make an outcome pass: an outcome outside its band is reported as not reproduced.
+PAPER: dict[str, PaperFigure] = {
+    "case2.tip_elevation": PaperFigure(
+        "lowered to about 31 deg, at which the crane starts to tip",
+        29.0,
+        33.0,
+        "deg",
+        "'about 31': +-2 deg (the boom length q9 is calibrated to this angle)",
+    ),
+    "case2.peak_tilt_A": PaperFigure(
+        "the machine tilts about 5.5 deg (boom raised again)",
+        5.5 * 0.7,
+        5.5 * 1.3,
+        "deg",
+        "'about 5.5': +-30 % of the paper's figure",
+    ),
+    "case2.peak_tilt_B": PaperFigure(
+        "less than 4 deg (boom stopped)",
+        0.0,
+        4.0,
+        "deg",
+        "the paper's own bound",
+    ),
+    "case3.speed_27": PaperFigure(
+        "slewing at 27 deg/s",
+        26.5,
+        27.5,
+        "deg/s",
+        "the calibrated lever gives the paper's speed within 0.5 deg/s",
+    ),
+    "case3.speed_18": PaperFigure(
+        "slewing at 18 deg/s",
+        17.5,
+        18.5,
+        "deg/s",
+        "the calibrated lever gives the paper's speed within 0.5 deg/s",
+    ),
+    "case3.rock_ac_27": PaperFigure(
+        "rocks approximately 1 deg about edge a-c at 27 deg/s",
+        0.5,
+        2.0,
+        "deg",
+        "'approximately 1': within a factor of 2 (a lift-off angle is a threshold effect)",
+    ),
+    "case3.rock_cd_27": PaperFigure(
+        "about 2 deg about edge c-d at 27 deg/s",
+        1.0,
+        4.0,
+        "deg",
+        "'about 2': within a factor of 2 (as above)",
+    ),
+    "case3.ratio_18_27": PaperFigure(
+        "at 18 deg/s it hardly lifts",
+        0.0,
+        1.0 / 3.0,
+        "",
+        "rocking at 18 deg/s below a third of that at 27 deg/s, about each edge",
+    ),
+    "case4.tilt_spread": PaperFigure(
+        "base angles almost the same for all three frictions",
+        0.0,
+        0.10,
+        "",
+        "peak tilts differ by under 10 % of the largest",
+    ),
+}
+
+
+# --------------------------------------------------------------------------- scenarios
+@dataclass(frozen=True)
+class GroundFailureCase:
+    """Case study 1: ground failure under the loaded front-left outrigger a.
+
+    Variants: "A" no action; "B" the load is dropped once the base tilt passes 15 deg.
+    """
+
+    payload: float = 5000.0  # kg [paper]
+    # [calibrated] the paper's "boom reach is 14 m" is read as the boom length q9 = 14 m: a 14 m
+    # load *radius* is beyond this model's static tipping limit with 5 t over the front-left
+    # (about 4,650 kg), so the crane would tip before any failure.
+    telescope: float = 14.0  # m, q9
+    # [calibrated] load radius from the swing axis (elevation acos((r - 1.51) / q9) = 52.7 deg):
+    # the middle of the range (9 - 12.5 m) in which both of the paper's outcomes come out; at
+    # 13 m the load, dropped at 15 deg, is dropped too late and the crane still overturns.
+    radius: float = 10.0  # m
+    rope: float = 3.0  # m, q13 [calibrated: a short rope, the hook near the boom head]
+    # [calibrated] over the front-left quadrant, on the diagonal: a, b, c carry, d carries nothing
+    swing_deg: float = -135.0
+    failure_time: float = 4.0  # s [paper: t ~ 4 s]
+    # [assumed, the reference sheet's Weibull failure] the pad sinks 0.4 m and then holds again:
+    # it reaches the bottom of the failed ground at about 14 deg of tilt. That is what lets the
+    # drop at 15 deg save the crane: with a bottomless failure (depth >= 1 m) the empty crane,
+    # boom still out over the front-left, is itself past its tipping angle about e-c (~15 deg)
+    # and overturns even after the drop.
+    failure_depth: float = 0.4  # m
+    failure_scale: float = 0.4  # s
+    failure_shape: float = 2.0
+    drop_tilt_deg: float = 15.0  # [paper]
+    duration: float = 16.0  # s
+
+    @property
+    def elevation(self) -> float:
+        """Boom elevation above horizontal (rad) that gives ``radius`` with ``telescope``."""
+        c = (self.radius - 1.51) / self.telescope
+        if not -1.0 <= c <= 1.0:
+            raise ValueError(f"radius {self.radius} m is out of reach with telescope {self.telescope} m")
+        return math.acos(c)
+
+
+@dataclass(frozen=True)
+class BoomLoweringCase:
+    """Case study 2: lowering the boom with 3.5 t until the crane starts to tip.
+
+    The operator lowers the boom from 55 deg; the crane "starts to tip" when it stands on one
+    edge only (the stability margin reaches 0: both rear outriggers have lifted). Then: "A" the
+    operator raises the boom again (full lever up); "B" the operator stops the boom (neutral).
+    """
+
+    payload: float = 3500.0  # kg [paper]
+    start_elevation_deg: float = 55.0  # [paper: ~55 deg]
+    # [calibrated] boom over the front: the front wheels e, f (1 m ahead of the outriggers a-b,
+    # hanging 5 cm up) catch the tilting crane, so it can tilt several degrees and come back.
+    # Over the side or the rear nothing catches it: stopped at its tipping limit it overturns
+    # in both scenarios (tried).
+    swing_deg: float = 180.0
+    # [calibrated] q9 = 12.2 m puts this model's static tipping limit with 3.5 t over the front
+    # at 31 deg, the paper's angle.
+    telescope: float = 12.2  # m
+    rope: float = 3.0  # m [calibrated]
+    # [calibrated] lowering lever: 4 V (about 2.4 deg/s); the peak tilt of A grows with the
+    # lowering speed (5.2 deg at 3 V, 5.6 at 4 V, 6.1 at 5 V), B's hardly (4.9 - 5.5).
+    lower_volts: float = 4.0
+    # [calibrated] the lever opens over one pendulum period of the load (2 pi sqrt(L / g)),
+    # which starts the lowering without setting the load swinging; with an abrupt lever the
+    # load's sway decides where the crane first lifts (18 to 41 deg in a scan of lever speeds
+    # and boom lengths), not statics
+    lever_ramp: float | None = None  # s; None = one pendulum period
+    raise_volts: float = 10.0  # scenario A: full lever up
+    after: float = 16.0  # s simulated after the operator's reaction
+    max_duration: float = 40.0  # s
+
+    @property
+    def ramp(self) -> float:
+        return self.lever_ramp if self.lever_ramp is not None else 2.0 * math.pi * math.sqrt(self.rope / G)
+
+
+@dataclass(frozen=True)
+class SlewCase:
+    """Case study 3: slewing a full turn with 3.5 t at 27 and at 18 deg/s (variants "27", "18")."""
+
+    payload: float = 3500.0  # kg [paper]
+    # [calibrated] q9, elevation and rope put the static load moment inside the limits in every
+    # direction, close enough to them that the load's swing at 27 deg/s lifts the base about
+    # 1 deg over the left side and about 2 deg over the rear. The lift falls steeply with the
+    # elevation (about a-c / c-d: 2.1 / 3.9 deg at 68.5, 1.3 / 1.8 at 69, 0.7 / 0.7 at 69.5,
+    # none at 70.5 deg; at 68 deg 10 deg about c-d, at 67.5 deg it overturns).
+    telescope: float = 13.5  # m
+    elevation_deg: float = 69.0
+    rope: float = 6.0  # m
+    # [calibrated] start over the front and slew counter-clockwise (seen from above): left
+    # side, rear, right side. The hook's swing set off by the start keeps its plane in space, so
+    # a quarter turn later, over the left side (edge a-c), it is radial and adds to the steady
+    # outward (centrifugal) swing; over the rear it is tangential, and there the steady outward
+    # swing alone lifts the weakest side (edge c-d). Clockwise, or starting over the rear or a
+    # side, the left side stays down while the rear lifts.
+    start_swing_deg: float = 180.0
+    direction: int = +1  # +1 counter-clockwise, -1 clockwise
+    turn_deg: float = 360.0  # [paper: about 360 deg]
+    # the operator's lever opens (and closes) linearly over 1.5 s: an abrupt start would make
+    # the hook swing violently
+    lever_ramp: float = 1.5  # s
+    # [calibrated by bisection, ``calibrate_swing_volts``] steady lever voltages that give a
+    # mean slewing speed of 27 and 18 deg/s in this pose
+    volts: tuple[tuple[float, float], ...] = ((27.0, 7.383), (18.0, 6.0445))
+    after: float = 6.0  # s after the lever is back in neutral
+
+    def volts_for(self, speed: float) -> float:
+        for s, v in self.volts:
+            if s == speed:
+                return v
+        raise ValueError(f"no calibrated voltage for {speed} deg/s (have {[s for s, _ in self.volts]})")
+
+
+FRICTIONS: dict[str, tuple[float, float]] = {  # (mu_s, mu_c) of the wheels [paper]
+    "high": (0.9, 0.7),
+    "medium": (0.1, 0.06),
+    "low": (0.08, 0.03),
+}
+
+
+@dataclass(frozen=True)
+class WheelFrictionCase:
+    """Case study 4: on wheels, slewing about 180 deg under high, medium and low wheel friction
+    (variants "high", "medium", "low")."""
+
+    payload: float = 1000.0  # kg [paper]
+    telescope: float = 12.0  # m [paper: "the boom reaching a 12 m length"]
+    # [calibrated] 78 deg, the boom's top elevation: on its wheels (track 2.5 m [assumed]) this
+    # model's crane overturns over the side with 1 t at q9 = 12 m at any lower elevation (even
+    # empty it does not stand over the side below about 70 deg), and any 180 deg slew passes a
+    # side.
+    elevation_deg: float = 78.0
+    rope: float = 1.0  # m [calibrated: the shortest rope, least sway over the side]
+    start_swing_deg: float = 0.0  # over the rear, slewing counter-clockwise to the front
+    turn_deg: float = 180.0  # [paper: about 180 deg]
+    # [calibrated] a step of the lever to 4.5 V (about 11 deg/s) and back to neutral at 180 deg:
+    # the abrupt start and stop give the largest reaction torque on the carrier (the skid's
+    # cause). The pose survives up to 5.25 V with the 1 m rope and overturns over the side at
+    # 5.5 V; 4.5 V keeps a margin.
+    volts: float = 4.5
+    after: float = 8.0  # s after the stop
+    max_duration: float = 60.0
+
+
+CASES = {1: GroundFailureCase, 2: BoomLoweringCase, 3: SlewCase, 4: WheelFrictionCase}
+VARIANTS: dict[int, tuple[str, ...]] = {1: ("A", "B"), 2: ("A", "B"), 3: ("27", "18"), 4: tuple(FRICTIONS)}
+TITLES = {
+    1: "Ground failure under the front-left outrigger",
+    2: "Lowering the boom until the crane starts to tip",
+    3: "Slewing a full turn at 27 and 18 deg/s",
+    4: "On wheels: slewing 180 deg under three wheel frictions",
+}
+
+
+# --------------------------------------------------------------------------- time histories
+@dataclass
+class Run:
+    """Time histories of one run (numpy arrays after :meth:`finish`; SI units, rad)."""
+
+    case: int
+    variant: str
+    settled: bool = False
+    status: int = 0
+    events: dict = field(default_factory=dict)  # named event times (s) and values
+    t: object = field(default_factory=list)  # (n,) s
+    tilt: object = field(default_factory=list)  # (n,) rad
+    rpy: object = field(default_factory=list)  # (n, 3) rad: roll, pitch, yaw
+    q_base: object = field(default_factory=list)  # (n, 3) rad: the paper's q4, q5, q6
+    rope_angles: object = field(default_factory=list)  # (n, 2) rad: the paper's q10, q11
+    sway: object = field(default_factory=list)  # (n, 2) rad: radial (out +), tangential (ccw +)
+    forces: object = field(default_factory=list)  # (n, 8) N
+    joints: object = field(default_factory=list)  # (n, 4): q7 rad, q8 rad, q9 m, q13 m
+    hook: object = field(default_factory=list)  # (n, 3) m, world
+    tip: object = field(default_factory=list)  # (n, 3) m, world
+    base: object = field(default_factory=list)  # (n, 3) m, world position of point A
+    volts: object = field(default_factory=list)  # (n, 4) V commanded
+    margin: object = field(default_factory=list)  # (n,) m stability margin
+    payload: object = field(default_factory=list)  # (n,) kg
+    weight: float = 0.0  # N, machine + payload at the start
+
+    def record(self, sim, volts) -> None:
+        q = sim.q
+        self.t.append(sim.t)
+        self.tilt.append(sim.tilt)
+        self.rpy.append(sim.base_rpy)
+        self.q_base.append(q[3:6])
+        self.rope_angles.append(q[9:11])
+        self.sway.append(_sway(sim))
+        self.forces.append(sim.support_forces)
+        j = sim.joints
+        self.joints.append((j[0], j[1], j[2], j[6]))
+        self.hook.append(sim.hook_position)
+        self.tip.append(sim.boom_tip)
+        self.base.append(sim.x[0:3].copy())
+        self.volts.append(np.array(volts, dtype=float))
+        self.margin.append(sim.stability().margin)
+        self.payload.append(sim.payload)
+
+    def finish(self) -> Run:
+        for name in (
+            "t",
+            "tilt",
+            "rpy",
+            "q_base",
+            "rope_angles",
+            "sway",
+            "forces",
+            "joints",
+            "hook",
+            "tip",
+            "base",
+            "volts",
+            "margin",
+            "payload",
+        ):
+            setattr(self, name, np.asarray(getattr(self, name), dtype=float))
+        return self
+
+    # ---- helpers used by the outcomes
+    @property
+    def elevation(self) -> np.ndarray:
+        """Boom elevation above horizontal, rad."""
+        return self.joints[:, 1] - math.pi / 2
+
+    def window(self, t0: float, t1: float) -> np.ndarray:
+        return (self.t >= t0) & (self.t < t1)
+
+    def carrying(self, mask: np.ndarray) -> str:
+        """Labels of the supports whose mean force over ``mask`` is >= CARRY_SHARE of the weight."""
+        f = self.forces[mask].mean(axis=0)
+        return "".join(lab for lab, v in zip(SUPPORT_LABELS, f) if v >= CARRY_SHARE * self.weight)
+
+    def loaded_at(self, i: int) -> str:
+        """Labels of the supports with any load at record ``i``."""
+        return "".join(lab for lab, v in zip(SUPPORT_LABELS, self.forces[i]) if v > 0.0)
+
+
+def _sway(sim) -> np.ndarray:
+    """Load sway from plumb (rad): radial (positive away from the swing axis) and tangential
+    (positive counter-clockwise seen from above), from the hook's offset to the boom tip.
+
+    Computed here rather than read from ``Simulator.sway``, whose in-plane component comes out
+    with the opposite sign to its docstring (negative when the load swings outward)."""
+    tip, hook = sim.boom_tip, sim.hook_position
+    axis = sim.x[0:3]  # point A lies on the swing axis
+    r = tip[:2] - axis[:2]
+    n = math.hypot(r[0], r[1])
+    r = r / n if n > 1e-9 else np.array([1.0, 0.0])
+    tang = np.array([-r[1], r[0]])
+    d = hook - tip
+    drop = max(-d[2], 1e-9)
+    return np.array([math.atan2(d[:2] @ r, drop), math.atan2(d[:2] @ tang, drop)])
+
+
+def _simulator(model=None):
+    from crane_env.physics import Simulator
+
+    return Simulator(model)
+
+
+def _weight(sim) -> float:
+    return (sim.model.total_mass_empty + sim.payload) * G
+
+
+# --------------------------------------------------------------------------- the runs
+def run_case1(variant: str, sc: GroundFailureCase | None = None) -> Run:
+    """Case 1, variant "A" (no action) or "B" (drop the load past ``drop_tilt_deg``)."""
+    from crane_env.physics import Ground
+
+    sc = sc or GroundFailureCase()
+    grounds = [Ground()] * 8
+    grounds[0] = Ground.failing(sc.failure_time, sc.failure_depth, sc.failure_scale, sc.failure_shape)
+    sim = _simulator()
+    sim.reset(
+        swing=math.radians(sc.swing_deg),
+        elevation=sc.elevation,
+        telescope=sc.telescope,
+        rope=sc.rope,
+        payload=sc.payload,
+        grounds=grounds,
+        drive="hydraulic",
+    )
+    run = Run(1, variant, settled=bool(sim.settled), weight=_weight(sim))
+    u = (0.0, 0.0, 0.0, 0.0)  # valves in neutral throughout: the drive holds the pose hydraulically
+    sim.command_valves(u)
+    run.record(sim, u)
+    lim = math.radians(sc.drop_tilt_deg)
+    while sim.t < sc.duration - 1e-9:
+        run.status = sim.advance(RECORD_DT)
+        if run.status != 0:
+            break
+        if variant == "B" and "drop" not in run.events and sim.tilt > lim:
+            sim.drop_load()
+            run.events["drop"] = sim.t
+        run.record(sim, u)
+    run.events["failure"] = sc.failure_time
+    return run.finish()
+
+
+def _lever(t: float, volts: float, ramp: float, dead_band: float = 1.0) -> float:
+    """An operator's lever opened linearly over ``ramp`` s, starting at the valve's dead-band
+    edge (10 % of the stroke, 1 V) so the whole ramp moves the spool through its open range."""
+    if ramp <= 0.0 or abs(volts) <= dead_band:
+        return volts
+    f = min(1.0, t / ramp)
+    return math.copysign(dead_band + (abs(volts) - dead_band) * f, volts)
+
+
+def run_case2(variant: str, sc: BoomLoweringCase | None = None) -> Run:
+    """Case 2, variant "A" (raise the boom as it starts to tip) or "B" (stop the boom)."""
+    sc = sc or BoomLoweringCase()
+    sim = _simulator()
+    sim.reset(
+        swing=math.radians(sc.swing_deg),
+        elevation=math.radians(sc.start_elevation_deg),
+        telescope=sc.telescope,
+        rope=sc.rope,
+        payload=sc.payload,
+        drive="hydraulic",
+    )
+    run = Run(2, variant, settled=bool(sim.settled), weight=_weight(sim))
+    u = [0.0, 0.0, 0.0, 0.0]
+    run.record(sim, u)
+    t_react = None
+    while sim.t < sc.max_duration - 1e-9:
+        if t_react is None:
+            u[1] = _lever(sim.t, -sc.lower_volts, sc.ramp)
+        else:
+            u[1] = sc.raise_volts if variant == "A" else 0.0
+        sim.command_valves(u)
+        run.status = sim.advance(RECORD_DT)
+        if run.status != 0:
+            break
+        if t_react is None and sim.stability().margin <= 0.0:
+            t_react = sim.t
+            run.events["tip_start"] = sim.t
+            run.events["tip_start_elevation"] = sim.joints[1] - math.pi / 2
+        run.record(sim, u)
+        if t_react is not None and sim.t >= t_react + sc.after:
+            break
+    return run.finish()
+
+
+def run_case3(variant: str, sc: SlewCase | None = None, volts: float | None = None) -> Run:
+    """Case 3 at ``variant`` deg/s ("27" or "18"); ``volts`` overrides the calibrated lever."""
+    sc = sc or SlewCase()
+    speed = float(variant)
+    u_max = sc.direction * (volts if volts is not None else sc.volts_for(speed))
+    sim = _simulator()
+    sim.reset(
+        swing=math.radians(sc.start_swing_deg),
+        elevation=math.radians(sc.elevation_deg),
+        telescope=sc.telescope,
+        rope=sc.rope,
+        payload=sc.payload,
+        drive="hydraulic",
+    )
+    run = Run(3, variant, settled=bool(sim.settled), weight=_weight(sim))
+    u = [0.0, 0.0, 0.0, 0.0]
+    run.record(sim, u)
+    q0 = sim.joints[0]
+    # start closing the lever where a linear ramp-down at the target speed ends the turn
+    brake_at = math.radians(sc.turn_deg - 0.5 * speed * sc.lever_ramp)
+    phase, t_phase = "open", 0.0
+    while True:
+        turned = abs(sim.joints[0] - q0)
+        if phase == "open":
+            u[0] = u_max * min(1.0, sim.t / sc.lever_ramp)
+            if turned >= brake_at:
+                phase, t_phase = "close", sim.t
+                run.events["lever_close"] = sim.t
+        elif phase == "close":
+            u[0] = u_max * max(0.0, 1.0 - (sim.t - t_phase) / sc.lever_ramp)
+            if u[0] == 0.0:
+                phase, t_phase = "hold", sim.t
+        else:
+            u[0] = 0.0
+            if sim.t >= t_phase + sc.after:
+                break
+        sim.command_valves(u)
+        run.status = sim.advance(RECORD_DT)
+        if run.status != 0 or sim.t > 120.0:
+            break
+        run.record(sim, u)
+        if sim.tilt > math.radians(OVERTURNED_TILT_DEG) + 0.5:  # overturned: nothing more to see
+            break
+    run.events["lever_open_end"] = sc.lever_ramp
+    return run.finish()
+
+
+def run_case4(variant: str, sc: WheelFrictionCase | None = None) -> Run:
+    """Case 4 with wheel friction ``variant`` ("high", "medium", "low")."""
+    from crane_env.physics import reference
+
+    sc = sc or WheelFrictionCase()
+    if variant not in FRICTIONS:
+        raise ValueError(f"case 4 variant must be one of {tuple(FRICTIONS)}, got {variant!r}")
+    mu_s, mu_c = FRICTIONS[variant]
+    sim = _simulator(reference().with_friction(mu_s, mu_c, which="wheels"))
+    sim.reset(
+        swing=math.radians(sc.start_swing_deg),
+        elevation=math.radians(sc.elevation_deg),
+        telescope=sc.telescope,
+        rope=sc.rope,
+        payload=sc.payload,
+        mode="wheels",
+        drive="hydraulic",
+    )
+    run = Run(4, variant, settled=bool(sim.settled), weight=_weight(sim))
+    u = [0.0, 0.0, 0.0, 0.0]
+    run.record(sim, u)
+    q0 = sim.joints[0]
+    t_stop = None
+    while sim.t < sc.max_duration - 1e-9:
+        if t_stop is None:
+            u[0] = sc.volts
+            if abs(sim.joints[0] - q0) >= math.radians(sc.turn_deg):
+                t_stop = sim.t
+                run.events["stop"] = sim.t
+                u[0] = 0.0
+        sim.command_valves(u)
+        run.status = sim.advance(RECORD_DT)
+        if run.status != 0:
+            break
+        run.record(sim, u)
+        if t_stop is not None and sim.t >= t_stop + sc.after:
+            break
+        if sim.tilt > math.radians(OVERTURNED_TILT_DEG) + 0.5:
+            break
+    return run.finish()
+
+
+RUNNERS = {1: run_case1, 2: run_case2, 3: run_case3, 4: run_case4}
+
+
+def run_case(n: int, variant: str, scenario=None) -> Run:
+    """Simulate variant ``variant`` of case ``n`` (1-4) with ``scenario`` (default: the
+    calibrated dataclass of that case). Returns a :class:`Run` of numpy time histories."""
+    if n not in RUNNERS:
+        raise ValueError(f"case must be one of {sorted(RUNNERS)}, got {n!r}")
+    if variant not in VARIANTS[n]:
+        raise ValueError(f"case {n} variant must be one of {VARIANTS[n]}, got {variant!r}")
+    return RUNNERS[n](variant, scenario)
+
+
+def run_all(n: int, scenario=None) -> dict[str, Run]:
+    """Every variant of case ``n``."""
+    return {v: run_case(n, v, scenario) for v in VARIANTS[n]}
+
+
+# --------------------------------------------------------------------------- outcomes
+def _deg(x) -> float:
+    return float(np.degrees(x))
+
+
+def mean_swing_speed(run: Run, sc: SlewCase | None = None) -> float:
+    """Mean slewing speed (deg/s, magnitude) while the lever is fully open (case 3)."""
+    sc = sc or SlewCase()
+    t0 = sc.lever_ramp + 0.5
+    t1 = run.events.get("lever_close", run.t[-1])
+    m = run.window(t0, t1)
+    if m.sum() < 2:
+        return float("nan")
+    q7 = run.joints[m, 0]
+    return abs(_deg(q7[-1] - q7[0]) / (run.t[m][-1] - run.t[m][0]))
+
+
+def outcomes(n: int, runs: dict[str, Run], scenario=None) -> dict:
+    """The measured outcomes of case ``n`` from its runs (one per variant): a flat dict of
+    named numbers (degrees, seconds, kN) and strings (support sets)."""
+    sc = scenario or CASES[n]()
+    o: dict = {}
+    if n == 1:
+        for v, r in runs.items():
+            o[f"{v}.settled_start"] = r.settled
+            o[f"{v}.supports_before"] = r.carrying(r.window(sc.failure_time - BEFORE_WINDOW_S, sc.failure_time))
+            o[f"{v}.supports_after"] = r.carrying(r.window(r.t[-1] - FINAL_WINDOW_S, r.t[-1] + 1))
+            i5 = int(np.argmax(r.tilt > math.radians(TIP_EDGE_TILT_DEG)))
+            o[f"{v}.tip_edge"] = r.loaded_at(i5) if r.tilt[i5] > math.radians(TIP_EDGE_TILT_DEG) else "-"
+            o[f"{v}.peak_tilt_deg"] = _deg(r.tilt.max())
+            o[f"{v}.final_tilt_deg"] = _deg(r.tilt[-1])
+            o[f"{v}.overturned"] = bool(o[f"{v}.final_tilt_deg"] > OVERTURNED_TILT_DEG)
+            t15 = (
+                r.t[np.argmax(r.tilt > math.radians(sc.drop_tilt_deg))]
+                if r.tilt.max() > math.radians(sc.drop_tilt_deg)
+                else float("nan")
+            )
+            o[f"{v}.time_tilt_15_s"] = float(t15)
+            o[f"{v}.boom_tip_min_z_m"] = float(r.tip[:, 2].min())
+        o["B.drop_time_s"] = float(runs["B"].events.get("drop", float("nan"))) if "B" in runs else float("nan")
+        if "B" in runs:
+            r = runs["B"]
+            m = r.t >= o["B.drop_time_s"]
+            rope = np.unwrap(r.rope_angles[m], axis=0) if m.any() else np.full((1, 2), np.nan)
+            o["B.q10_range_deg"] = _deg(np.ptp(rope[:, 0]))  # the paper's Figure 11: sway after the drop
+            o["B.q11_range_deg"] = _deg(np.ptp(rope[:, 1]))
+    elif n == 2:
+        for v, r in runs.items():
+            o[f"{v}.settled_start"] = r.settled
+            o[f"{v}.tip_start_s"] = float(r.events.get("tip_start", float("nan")))
+            o[f"{v}.tip_start_elevation_deg"] = _deg(r.events.get("tip_start_elevation", float("nan")))
+            o[f"{v}.peak_tilt_deg"] = _deg(r.tilt.max())
+            o[f"{v}.final_tilt_deg"] = _deg(r.tilt[-1])
+            o[f"{v}.final_elevation_deg"] = _deg(r.elevation[-1])
+            o[f"{v}.supports_after"] = r.carrying(r.window(r.t[-1] - FINAL_WINDOW_S, r.t[-1] + 1))
+            o[f"{v}.overturned"] = bool(o[f"{v}.final_tilt_deg"] > OVERTURNED_TILT_DEG)
+            late = r.t >= o[f"{v}.tip_start_s"] + 4.0  # after the first swing of the base
+            o[f"{v}.late_tilt_min_deg"] = _deg(r.tilt[late].min()) if late.any() else float("nan")
+            o[f"{v}.late_tilt_max_deg"] = _deg(r.tilt[late].max()) if late.any() else float("nan")
+    elif n == 3:
+        for v, r in runs.items():
+            o[f"{v}.settled_start"] = r.settled
+            o[f"{v}.mean_speed_deg_s"] = mean_swing_speed(r, sc)
+            o[f"{v}.turned_deg"] = abs(_deg(r.joints[-1, 0] - r.joints[0, 0]))
+            o[f"{v}.rock_ac_deg"] = max(0.0, -_deg(r.rpy[:, 0].min()))
+            o[f"{v}.rock_cd_deg"] = max(0.0, -_deg(r.rpy[:, 1].min()))
+            o[f"{v}.rock_bd_deg"] = max(0.0, _deg(r.rpy[:, 0].max()))
+            o[f"{v}.peak_tilt_deg"] = _deg(r.tilt.max())
+            o[f"{v}.peak_radial_sway_deg"] = _deg(r.sway[:, 0].max())
+            o[f"{v}.peak_tangential_sway_deg"] = _deg(np.abs(r.sway[:, 1]).max())
+            o[f"{v}.overturned"] = bool(_deg(r.tilt[-1]) > OVERTURNED_TILT_DEG)
+            for edge, col in (("ac", 0), ("cd", 1)):  # where the boom points at the peak (deg, q7)
+                i = int(np.argmin(r.rpy[:, col]))
+                o[f"{v}.swing_at_peak_{edge}_deg"] = float((_deg(r.joints[i, 0]) + 180.0) % 360.0 - 180.0)
+    elif n == 4:
+        for v, r in runs.items():
+            yaw = np.unwrap(r.rpy[:, 2]) - r.rpy[0, 2]
+            o[f"{v}.settled_start"] = r.settled
+            o[f"{v}.peak_tilt_deg"] = _deg(r.tilt.max())
+            o[f"{v}.peak_roll_deg"] = _deg(np.abs(r.rpy[:, 0]).max())
+            o[f"{v}.yaw_skid_deg"] = _deg(np.abs(yaw).max())
+            o[f"{v}.final_yaw_deg"] = _deg(yaw[-1])
+            o[f"{v}.base_shift_mm"] = float(1e3 * np.hypot(*(r.base[-1, :2] - r.base[0, :2])))
+            o[f"{v}.turned_deg"] = abs(_deg(r.joints[-1, 0] - r.joints[0, 0]))
+            o[f"{v}.overturned"] = bool(_deg(r.tilt[-1]) > OVERTURNED_TILT_DEG)
+        tilts = [o[f"{v}.peak_tilt_deg"] for v in runs]
+        o["tilt_spread"] = (max(tilts) - min(tilts)) / max(tilts)
+    else:
+        raise ValueError(f"case must be 1-4, got {n!r}")
+    return o
+
+
+# --------------------------------------------------------------------------- the comparison table
+@dataclass(frozen=True)
+class Row:
+    """One line of the paper-versus-ours table."""
+
+    outcome: str
+    paper: str
+    ours: str
+    reproduced: bool | None  # None: reported, not judged against a band
+    band: str = ""
+
+
+def _fmt(x: float, nd: int = 1) -> str:
+    return "nan" if not np.isfinite(x) else f"{x:.{nd}f}"
+
+
+def comparison(n: int, o: dict) -> list[Row]:
+    """Rows (paper, ours, band, reproduced?) of case ``n`` from its outcomes ``o``."""
+    P = PAPER
+    rows: list[Row] = []
+    if n == 1:
+        rows += [
+            Row(
+                "supports before the failure",
+                "a, b, c (d and the wheels carry nothing)",
+                o["A.supports_before"],
+                o["A.supports_before"] == "abc",
+            ),
+            Row(
+                "A (no action): overturns",
+                "completely overturned",
+                "yes" if o["A.overturned"] else "no",
+                o["A.overturned"],
+            ),
+            Row(
+                "A: tipping edge",
+                "e-c",
+                ", ".join(o["A.tip_edge"]) + f" carry at {TIP_EDGE_TILT_DEG:g} deg tilt",
+                o["A.tip_edge"] == "ce",
+            ),
+            Row("A: final tilt", "overturned", _fmt(o["A.final_tilt_deg"]) + " deg", None),
+            Row("B: load dropped at", "t ~ 7 s (tilt 15 deg)", _fmt(o["B.drop_time_s"], 2) + " s", None),
+            Row(
+                "B (drop at 15 deg): overturns",
+                "no, rolls back",
+                "yes" if o["B.overturned"] else "no",
+                not o["B.overturned"],
+            ),
+            Row("B: supports at rest", "e, f, b, c", o["B.supports_after"], o["B.supports_after"] == "bcef"),
+            Row("B: final tilt", "regains stability", _fmt(o["B.final_tilt_deg"]) + " deg", None),
+        ]
+    elif n == 2:
+        bA, bB = P["case2.peak_tilt_A"], P["case2.peak_tilt_B"]
+        rows += [
+            Row(
+                "starts to tip at boom angle",
+                P["case2.tip_elevation"].paper,
+                _fmt(o["A.tip_start_elevation_deg"]) + " deg",
+                P["case2.tip_elevation"].holds(o["A.tip_start_elevation_deg"]),
+                P["case2.tip_elevation"].band_text,
+            ),
+            Row(
+                "A (boom raised again): peak tilt",
+                bA.paper,
+                _fmt(o["A.peak_tilt_deg"], 2) + " deg",
+                bA.holds(o["A.peak_tilt_deg"]),
+                bA.band_text,
+            ),
+            Row(
+                "B (boom stopped): peak tilt",
+                bB.paper,
+                _fmt(o["B.peak_tilt_deg"], 2) + " deg",
+                bB.holds(o["B.peak_tilt_deg"]),
+                bB.band_text,
+            ),
+            Row(
+                "peak tilt A above B",
+                "yes (5.5 vs < 4)",
+                "yes" if o["A.peak_tilt_deg"] > o["B.peak_tilt_deg"] else "no",
+                o["A.peak_tilt_deg"] > o["B.peak_tilt_deg"],
+            ),
+            Row(
+                "afterwards (from 4 s after the reaction)",
+                "(not stated)",
+                f"A: {_fmt(o['A.late_tilt_min_deg'])} - {_fmt(o['A.late_tilt_max_deg'])} deg, upright; "
+                f"B: rocks on the front wheels, "
+                f"{_fmt(o['B.late_tilt_min_deg'])} - {_fmt(o['B.late_tilt_max_deg'])} deg",
+                None,
+            ),
+        ]
+    elif n == 3:
+        bac, bcd, br = P["case3.rock_ac_27"], P["case3.rock_cd_27"], P["case3.ratio_18_27"]
+        rac = o["18.rock_ac_deg"] / max(o["27.rock_ac_deg"], 1e-12)
+        rcd = o["18.rock_cd_deg"] / max(o["27.rock_cd_deg"], 1e-12)
+        rows += [
+            Row(
+                "mean slewing speeds",
+                "27 and 18 deg/s",
+                f"{_fmt(o['27.mean_speed_deg_s'], 2)} and {_fmt(o['18.mean_speed_deg_s'], 2)} deg/s",
+                P["case3.speed_27"].holds(o["27.mean_speed_deg_s"])
+                and P["case3.speed_18"].holds(o["18.mean_speed_deg_s"]),
+                f"{P['case3.speed_27'].band_text}; {P['case3.speed_18'].band_text}",
+            ),
+            Row(
+                "27 deg/s: rocking about a-c",
+                bac.paper,
+                _fmt(o["27.rock_ac_deg"], 2) + " deg",
+                bac.holds(o["27.rock_ac_deg"]),
+                bac.band_text,
+            ),
+            Row(
+                "27 deg/s: rocking about c-d",
+                bcd.paper,
+                _fmt(o["27.rock_cd_deg"], 2) + " deg",
+                bcd.holds(o["27.rock_cd_deg"]),
+                bcd.band_text,
+            ),
+            Row(
+                "18 deg/s: rocking about a-c / c-d",
+                br.paper,
+                f"{_fmt(o['18.rock_ac_deg'], 2)} / {_fmt(o['18.rock_cd_deg'], 2)} deg",
+                None,
+            ),
+            Row("ratio 18 / 27 about a-c", "< 1/3 (hardly lifts)", _fmt(rac, 2), br.holds(rac), br.band_text),
+            Row("ratio 18 / 27 about c-d", "< 1/3 (hardly lifts)", _fmt(rcd, 2), br.holds(rcd), br.band_text),
+            Row(
+                "load swings out (peak radial sway 27 / 18)",
+                "unfavourable load oscillations",
+                f"{_fmt(o['27.peak_radial_sway_deg'])} / {_fmt(o['18.peak_radial_sway_deg'])} deg",
+                None,
+            ),
+        ]
+    elif n == 4:
+        bt = P["case4.tilt_spread"]
+        skids = [o[f"{v}.yaw_skid_deg"] for v in FRICTIONS]
+        rows += [
+            Row(
+                "peak tilt high / medium / low",
+                "almost the same",
+                " / ".join(_fmt(o[f"{v}.peak_tilt_deg"], 3) for v in FRICTIONS) + " deg",
+                None,
+            ),
+            Row(
+                "spread of the peak tilts",
+                bt.paper,
+                f"{o['tilt_spread']:.4f}",
+                bt.holds(o["tilt_spread"]),
+                bt.band_text,
+            ),
+            Row(
+                "yaw skid high / medium / low",
+                "the lower the friction, the more it skids",
+                " / ".join(_fmt(s, 3) for s in skids) + " deg",
+                bool(skids[0] < skids[1] < skids[2]),
+                "strictly increasing",
+            ),
+            Row(
+                "size of the skid",
+                "(no number given; Fig. 16)",
+                f"{_fmt(skids[2], 3)} deg at low friction",
+                None,
+            ),
+            Row(
+                "stands through the slew",
+                "yes",
+                "yes" if not any(o[f"{v}.overturned"] for v in FRICTIONS) else "no",
+                not any(o[f"{v}.overturned"] for v in FRICTIONS),
+            ),
+        ]
+    return rows
+
+
+# --------------------------------------------------------------------------- calibration helpers
+def calibrate_swing_volts(
+    speed: float, sc: SlewCase | None = None, lo: float = 4.0, hi: float = 10.0, iters: int = 14
+) -> tuple[float, float]:
+    """Bisection on the lever voltage for a mean slewing speed of ``speed`` deg/s in case 3's
+    pose (as tests/test_hydraulics.py does); returns (volts, measured speed)."""
+    sc = sc or SlewCase()
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        r = run_case3(f"{speed:g}", sc, volts=mid)
+        v = mean_swing_speed(r, sc)
+        # an overturn spoils the speed measure: count it as too fast
+        if v > speed or np.degrees(r.tilt.max()) > OVERTURNED_TILT_DEG:
+            hi = mid
+        else:
+            lo = mid
+    volts = 0.5 * (lo + hi)
+    return volts, mean_swing_speed(run_case3(f"{speed:g}", sc, volts=volts), sc)

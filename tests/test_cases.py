@@ -1,0 +1,145 @@
+"""The paper's four case studies (crane_env.cases): one test per case on its outcomes, with the
+paper's figures and bands from ``crane_env.cases.PAPER`` (stated there once, never widened here).
+
+Outcomes this model does not reproduce are asserted against the paper's band all the same, in
+tests marked ``xfail(strict=True)`` with the reason: they document the deviation and fail loudly
+(XPASS) once a change of the physics makes the outcome come out, so the mark can be removed.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from crane_env.cases import PAPER, outcomes, run_all
+from crane_env.cases.scenarios import FRICTIONS, OVERTURNED_TILT_DEG
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@functools.cache
+def _case(n: int):
+    runs = run_all(n)
+    return runs, outcomes(n, runs)
+
+
+def test_case1_ground_failure_overturns_about_e_c_and_dropping_the_load_rolls_it_back():
+    runs, o = _case(1)
+    for v in ("A", "B"):
+        assert o[f"{v}.settled_start"], "the crane must stand on its outriggers before the failure"
+        # before the failure: a, b, c carry; d and the wheels carry nothing at all
+        assert o[f"{v}.supports_before"] == "abc", o[f"{v}.supports_before"]
+        r = runs[v]
+        before = r.t < 4.0
+        assert np.all(r.forces[before][:, 3:] == 0.0), "d and the wheels must be unloaded before the failure"
+        # the tip starts about edge e-c: only c and e carry when the tilt passes 5 deg
+        assert o[f"{v}.tip_edge"] == "ce", o[f"{v}.tip_edge"]
+    # A: no action, it overturns completely
+    assert o["A.overturned"] and o["A.final_tilt_deg"] > OVERTURNED_TILT_DEG
+    # B: dropped once the tilt passes 15 deg, after the failure; it rolls back onto e, f, b, c
+    assert 4.0 < o["B.drop_time_s"] < 8.0
+    assert not o["B.overturned"] and o["B.final_tilt_deg"] < 5.0
+    assert o["B.supports_after"] == "bcef", o["B.supports_after"]
+    assert runs["B"].payload[-1] == 0.0 and runs["A"].payload[-1] > 0.0
+
+
+def test_case2_raising_the_boom_tilts_the_base_more_than_stopping_it():
+    runs, o = _case(2)
+    tip, band_a = PAPER["case2.tip_elevation"], PAPER["case2.peak_tilt_A"]
+    for v in ("A", "B"):
+        assert o[f"{v}.settled_start"]
+        assert tip.holds(o[f"{v}.tip_start_elevation_deg"]), o[f"{v}.tip_start_elevation_deg"]
+        assert not o[f"{v}.overturned"], f"{v} must not overturn"
+    assert band_a.holds(o["A.peak_tilt_deg"]), f"A peak tilt {o['A.peak_tilt_deg']:.2f} deg vs {band_a}"
+    assert o["A.peak_tilt_deg"] > o["B.peak_tilt_deg"]
+    # A: the raised boom brings it back upright on all four outriggers
+    assert o["A.final_tilt_deg"] < 0.5 and o["A.supports_after"] == "abcd"
+    assert o["A.final_elevation_deg"] > o["A.tip_start_elevation_deg"] + 20.0
+    # B: the boom stays where it stopped
+    assert abs(o["B.final_elevation_deg"] - o["B.tip_start_elevation_deg"]) < 0.5
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="not reproduced: with the boom stopped at its tipping limit the crane falls onto the front "
+    "wheels (1 m ahead of the front outriggers, 5 cm gap, soft tyres) and peaks at about 5.2 deg; under "
+    "4 deg comes out only in a narrow strip of poses (docs/case-studies.md, case 2)",
+)
+def test_case2_stopping_the_boom_keeps_the_tilt_under_4_deg():
+    _, o = _case(2)
+    assert PAPER["case2.peak_tilt_B"].holds(o["B.peak_tilt_deg"]), o["B.peak_tilt_deg"]
+
+
+def test_case3_slewing_at_27_deg_s_rocks_the_base_about_a_c_and_c_d_and_hardly_at_18():
+    runs, o = _case(3)
+    assert PAPER["case3.speed_27"].holds(o["27.mean_speed_deg_s"]), o["27.mean_speed_deg_s"]
+    assert PAPER["case3.speed_18"].holds(o["18.mean_speed_deg_s"]), o["18.mean_speed_deg_s"]
+    for v in ("27", "18"):
+        assert o[f"{v}.settled_start"] and not o[f"{v}.overturned"]
+        assert 355.0 < o[f"{v}.turned_deg"] < 370.0, o[f"{v}.turned_deg"]
+    for edge in ("ac", "cd"):
+        band, ratio = PAPER[f"case3.rock_{edge}_27"], PAPER["case3.ratio_18_27"]
+        rock27, rock18 = o[f"27.rock_{edge}_deg"], o[f"18.rock_{edge}_deg"]
+        assert band.holds(rock27), f"rocking about {edge} at 27 deg/s: {rock27:.2f} deg vs {band}"
+        assert ratio.holds(rock18 / rock27), f"about {edge}: {rock18:.3f} deg at 18 vs {rock27:.3f} at 27 deg/s"
+    # about a-c while the boom is over the left side, about c-d while it is over the rear
+    assert -120.0 < o["27.swing_at_peak_ac_deg"] < -30.0, o["27.swing_at_peak_ac_deg"]
+    assert -60.0 < o["27.swing_at_peak_cd_deg"] < 60.0, o["27.swing_at_peak_cd_deg"]
+    # the load swings out, more at the higher speed
+    assert o["27.peak_radial_sway_deg"] > o["18.peak_radial_sway_deg"] > 2.0
+
+
+def test_case4_lower_wheel_friction_skids_the_carrier_more_with_the_same_tilt():
+    runs, o = _case(4)
+    skid = [o[f"{v}.yaw_skid_deg"] for v in FRICTIONS]  # high, medium, low
+    assert skid[0] < skid[1] < skid[2], skid
+    assert PAPER["case4.tilt_spread"].holds(o["tilt_spread"]), o["tilt_spread"]
+    for v in FRICTIONS:
+        assert o[f"{v}.settled_start"] and not o[f"{v}.overturned"]
+        assert 175.0 < o[f"{v}.turned_deg"] < 190.0, o[f"{v}.turned_deg"]
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    env["MPLBACKEND"] = "Agg"
+    return env
+
+
+def test_cli_writes_figures_and_the_outcome_table(tmp_path):
+    out = tmp_path / "cases"
+    r = subprocess.run(
+        [sys.executable, "-m", "crane_env.cases", "4", "--out", str(out)],
+        cwd=ROOT,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    png = out / "fig16_case4_yaw_skid.png"
+    assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    table = (out / "outcomes.md").read_text()
+    assert "Case 4" in table and "yaw skid" in table
+    assert (out / "case4.csv").stat().st_size > 0 and (out / "outcomes.json").is_file()
+    h = subprocess.run(
+        [sys.executable, "-m", "crane_env.cases", "--help"],
+        cwd=ROOT,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert h.returncode == 0 and "--out" in h.stdout and "all" in h.stdout
+
+
+def test_importing_the_cases_does_not_import_matplotlib():
+    code = "import sys, crane_env.cases; assert 'matplotlib' not in sys.modules, 'matplotlib imported'"
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
