@@ -24,9 +24,9 @@ from crane_env.envs.scenario import (
 )
 from crane_env.physics import Ground, Simulator, reference
 from crane_env.physics import layout as L
-from crane_env.physics.flat import observe_flat, step_and_observe_flat
+from crane_env.physics.flat import step_and_observe
 from crane_env.physics.model import N_SUPPORTS, SUPPORT_NAMES, CraneModel, Gravity, LuGre
-from crane_env.physics.outputs import OBS_EXTRA_N, OBS_RAW_N
+from crane_env.physics.outputs import OBS_EXTRA_N, OBS_RAW_N, observation_raw
 
 TASKS = ("lift", "recover")
 #: bound of every (scaled) observation entry; values beyond are clipped (an overturned crane)
@@ -411,12 +411,12 @@ class CraneEnv(gym.Env):
         if status == L.STATUS_OK:
             sim.drive[L.DRIVE_VOLTAGE] = 10.0 * a[:4]  # V; a is finite and clipped
             # the physics steps and the observation in one compiled call
-            _, status = step_and_observe_flat(
-                sim.pflat,
+            _, status = step_and_observe(
+                sim.params,
                 sim.cfg,
                 sim.x,
                 sim.drive,
-                sim.wflat,
+                sim.work,
                 sim.out,
                 sim.dt,
                 self.frame_skip,
@@ -488,11 +488,11 @@ class CraneEnv(gym.Env):
     def _observe(self) -> np.ndarray:
         """Observation from one compiled call (:func:`crane_env.physics.outputs.observation_raw`)."""
         sim = self.sim
-        observe_flat(
-            sim.pflat,
+        observation_raw(
+            sim.params,
             sim.x,
             sim.out,
-            sim.wflat,
+            sim.work,
             self._com,
             self._hull,
             self._p0,

@@ -24,8 +24,8 @@ from crane_env.physics.dynamics import (
     make_work,
     rnea,
 )
-from crane_env.physics.flat import advance_flat, center_of_mass_flat, evaluate_flat, flat_work
-from crane_env.physics.integrator import evaluate, integrate_q, mechanical_energy
+from crane_env.physics.flat import flat_work
+from crane_env.physics.integrator import advance, evaluate, integrate_q, mechanical_energy
 from crane_env.physics.model import N_SUPPORTS, ROPE_CHART_ROTATION, CraneModel, Ground, pack_flat, reference
 from crane_env.physics.outputs import (
     base_rpy,
@@ -430,12 +430,12 @@ class Simulator:
         if self.status != L.STATUS_OK:
             return self.status
         n = int(round(duration / self.dt))
-        _, status = advance_flat(self.pflat, self.cfg, self.x, self.drive, self.wflat, self.out, self.dt, n)
+        _, status = advance(self.params, self.cfg, self.x, self.drive, self.work, self.out, self.dt, n)
         self.status = int(status)  # ``advance`` ended by evaluating the outputs at the final state
         return self.status
 
     def _refresh(self) -> None:
-        evaluate_flat(self.pflat, self.cfg, self.x, self.drive, self.wflat, self.out)
+        evaluate(self.params, self.cfg, self.x, self.drive, self.work, self.out)
 
     # ------------------------------------------------------------------ outputs
     @property
@@ -572,7 +572,7 @@ class Simulator:
     @property
     def center_of_mass(self) -> np.ndarray:
         """Centre of mass of the machine with its payload, world, m."""
-        center_of_mass_flat(self.pflat, self.x[L.PAYLOAD], self.wflat, self._com)
+        center_of_mass(self.params, self.x[L.PAYLOAD], self.work, self._com)
         return self._com.copy()
 
     @property
@@ -587,7 +587,7 @@ class Simulator:
 
     def stability(self) -> Stability:
         """Stability margin, force-angle measure, centre of pressure, support polygon."""
-        center_of_mass_flat(self.pflat, self.x[L.PAYLOAD], self.wflat, self._com)
+        center_of_mass(self.params, self.x[L.PAYLOAD], self.work, self._com)
         margin, fa, cx, cy, n = stability(self.work.cpos, self.out, self._com, self._hull)
         return Stability(float(margin), float(fa), (float(cx), float(cy)), tuple(int(i) for i in self._hull[:n]))
 
