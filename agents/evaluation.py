@@ -1,7 +1,7 @@
 """The evaluate.py CLI: every policy on the same fixed, seeded scenario set, in parallel.
 
-Scenario seeds start at :data:`agents.training.EVAL_SEED0` (10 000), disjoint from training
-seeds. Reports per policy: overturn rate, success rate (Lift), payload releases, mean and
+Scenario seeds start at :data:`agents.training.TEST_SEED0` (20 000), disjoint from training
+seeds and from the model-selection set of train.py (seeds from 10 000). Reports per policy: overturn rate, success rate (Lift), payload releases, mean and
 95th-percentile peak tilt, minimum stability margin, mean return, time to target (Lift), with
 95 % confidence intervals (Wilson for rates, Student t for means); writes ``results.csv``,
 ``results.json``, ``episodes.csv`` and plots (bars with intervals, time histories).
@@ -20,7 +20,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from agents.training import EVAL_SEED0, check_env_id
+from agents.training import TEST_SEED0, check_env_id
 
 Z95 = 1.959963984540054
 
@@ -200,7 +200,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--env", default="CraneRecover-v0")
     p.add_argument("--policies", default="no-action,drop-load,stop", help="comma-separated names or model .zip paths")
     p.add_argument("--episodes", type=int, default=200)
-    p.add_argument("--seed0", type=int, default=EVAL_SEED0, help="first scenario seed (held out from training)")
+    p.add_argument(
+        "--seed0", type=int, default=TEST_SEED0, help="first scenario seed (held out from training and model selection)"
+    )
     p.add_argument("--out", default=os.path.join("out", "evaluate"))
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--traces", type=int, default=3, help="scenarios whose time histories are plotted")

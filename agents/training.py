@@ -26,6 +26,9 @@ HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "hype
 #: held-out evaluation scenarios: env seeds from here on (training seeds are the --seed and the
 #: worker offsets seed + i, far below)
 EVAL_SEED0 = 10_000
+#: test scenarios of evaluate.py: disjoint from training and from the model-selection set above
+#: (which starts at EVAL_SEED0), so the best model is not judged on the scenarios that chose it
+TEST_SEED0 = 20_000
 #: keys of a hyperparameter map that are not algorithm constructor arguments
 _NON_ALGO_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "noise_type", "noise_std")
 
