@@ -3,8 +3,9 @@
 Scenario seeds start at :data:`agents.training.TEST_SEED0` (20 000), disjoint from training
 seeds and from the model-selection set of train.py (seeds from 10 000). Reports per policy:
 overturn rate, success rate (Lift), payload releases, mean and 95th-percentile peak tilt,
-minimum stability margin, mean return, time to target (Lift), with 95 % confidence intervals (Wilson for rates, Student t for means); writes ``results.csv``,
-``results.json``, ``episodes.csv`` and plots (bars with intervals, time histories).
+minimum stability margin, mean return, time to target (Lift), with 95 % confidence intervals
+(Wilson for rates, Student t for means); writes ``results.csv``, ``results.json``,
+``episodes.csv`` and plots (bars with intervals, time histories).
 """
 
 from __future__ import annotations
