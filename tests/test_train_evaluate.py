@@ -90,12 +90,12 @@ def test_evaluate_compares_policies_and_writes_table_and_plots(run_dir, tmp_path
     assert r.returncode == 0, r.stderr[-3000:]
     assert "drop-load" in r.stdout and "overturn" in r.stdout
     res = json.load(open(tmp_path / "results.json"))
-    assert res["seeds"] == [10_000, 10_001] and set(res["policies"]) == {"drop-load", model}
+    assert res["seeds"] == [20_000, 20_001] and set(res["policies"]) == {"drop-load", model}
     row = res["policies"]["drop-load"]
     assert (
         row["episodes"] == 2 and 0 <= row["overturned_rate_lo"] <= row["overturned_rate"] <= row["overturned_rate_hi"]
     )
-    for f in ("results.csv", "episodes.csv", "bars.png", "history_seed10000.png"):
+    for f in ("results.csv", "episodes.csv", "bars.png", "history_seed20000.png"):
         assert (tmp_path / f).stat().st_size > 0, f
 
 
