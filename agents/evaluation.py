@@ -199,7 +199,12 @@ def plot(table: dict, episodes: dict, out: str, lift: bool) -> list[str]:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description="Compare crane policies on one fixed scenario set.")
     p.add_argument("--env", default="CraneRecover-v0")
-    p.add_argument("--policies", default="no-action,drop-load,stop", help="comma-separated names or model .zip paths")
+    p.add_argument(
+        "--policies",
+        default=None,
+        help="comma-separated names or model .zip paths (default: the scripted responses and the bundled "
+        "policy of the env, agents/pretrained/<env>/model.zip, where there is one)",
+    )
     p.add_argument("--episodes", type=int, default=200)
     p.add_argument(
         "--seed0", type=int, default=TEST_SEED0, help="first scenario seed (held out from training and model selection)"
@@ -217,6 +222,8 @@ def evaluate(args: argparse.Namespace) -> dict:
     from agents.policies import make_policy
 
     env_id = check_env_id(args.env)
+    if args.policies is None:
+        args.policies = default_policies(args.env)
     policies = [p.strip() for p in args.policies.split(",") if p.strip()]
     if not policies:
         raise ValueError("--policies names no policy")
@@ -265,6 +272,16 @@ def evaluate(args: argparse.Namespace) -> dict:
         json.dump(result, f, indent=2, default=lambda x: None)
     print_table(table, lift)
     return result
+
+
+PRETRAINED_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "pretrained")
+
+
+def default_policies(env_id: str) -> str:
+    """The scripted responses for the env and its bundled policy (agents/pretrained/<env>/model.zip)."""
+    names = "no-action,stop,drop-load,raise-boom,retract-raise" if env_id == "CraneRecover-v0" else "lift,lift-limited"
+    bundled = os.path.join(PRETRAINED_DIR, env_id, "model.zip")
+    return names + (f",{bundled}" if os.path.exists(bundled) else "")
 
 
 def main(argv: list[str] | None = None) -> int:
