@@ -107,8 +107,10 @@ class ScriptedOperator:
             a[:, 4] = -1.0  # keep the payload
         return a
 
-    def _act(self, obs: np.ndarray, memory: list[dict]) -> np.ndarray:  # pragma: no cover
-        raise NotImplementedError
+    def _act(self, obs: np.ndarray, memory: list[dict]) -> np.ndarray:
+        """(batch, n_actions) actions for a batch of observations; the base class closes every
+        valve and keeps the payload (subclasses override)."""
+        return self._zeros(obs.shape[0])
 
 
 def _hold_levers(reader: ObservationReader, obs: np.ndarray, a: np.ndarray) -> np.ndarray:

@@ -262,7 +262,8 @@ class CraneEnv(gym.Env):
         levels = list(r.friction)
         level = levels[int(rng.integers(len(levels)))]
         friction = (FRICTION_LEVELS[level],) * N_SUPPORTS
-        slope = math.radians(uniform(rng, r.slope_deg))
+        # the site slope, kept to what the drawn friction holds at rest with a margin (tan < mu_c / 2)
+        slope = min(math.radians(uniform(rng, r.slope_deg)), math.atan(0.5 * FRICTION_LEVELS[level][1]))
         downhill = float(rng.uniform(-math.pi, math.pi))
         fail = -1
         t_f = math.inf
@@ -355,26 +356,15 @@ class CraneEnv(gym.Env):
         self.scenario = sc
         model = self._model_for(sc)
         self.sim.set_model(model)
-        try:
-            self.sim.reset(
-                swing=sc.swing,
-                elevation=sc.elevation,
-                telescope=sc.telescope,
-                rope=sc.rope,
-                payload=sc.payload,
-                drive="hydraulic",
-            )
-        except ValueError:
-            # a slope the friction level cannot hold: start on level ground instead
-            self.sim.set_model(model.replace(gravity=Gravity(g=model.gravity.g)))
-            self.sim.reset(
-                swing=sc.swing,
-                elevation=sc.elevation,
-                telescope=sc.telescope,
-                rope=sc.rope,
-                payload=sc.payload,
-                drive="hydraulic",
-            )
+        # a slope the friction cannot hold raises ValueError (sampled slopes stay below it)
+        self.sim.reset(
+            swing=sc.swing,
+            elevation=sc.elevation,
+            telescope=sc.telescope,
+            rope=sc.rope,
+            payload=sc.payload,
+            drive="hydraulic",
+        )
         self.sim.command_valves(sc.initial_voltages)
         if any(v != 0.0 for v in sc.initial_voltages):
             # the crane is already moving when the agent takes over: run the start motion for

@@ -206,7 +206,7 @@ def _clear(w):
 
 @njit
 def _drive_inertia(prm, x, drive, w):
-    """The drum's mass (hydraulic mode) or a unit placeholder, and the swing motor's inertia
+    """The drum's mass (hydraulic mode) or a unit diagonal entry, and the swing motor's inertia
     reflected through its gear (n^2 J_m) on q7."""
     w.b[13] = 0.0
     for i in range(13):
