@@ -697,6 +697,12 @@ def _fmt(x: float, nd: int = 1) -> str:
     return "nan" if not np.isfinite(x) else f"{x:.{nd}f}"
 
 
+def _band_row(label: str, band, value: float, digits: int | None = None) -> Row:
+    """A table row for one outcome in degrees checked against its band."""
+    text = (_fmt(value) if digits is None else _fmt(value, digits)) + " deg"
+    return Row(label, band.paper, text, band.holds(value), band.band_text)
+
+
 def comparison(n: int, o: dict) -> list[Row]:
     """Rows (paper, ours, band, reproduced?) of case ``n`` from its outcomes ``o``."""
     P = PAPER
@@ -742,20 +748,8 @@ def comparison(n: int, o: dict) -> list[Row]:
                 P["case2.tip_elevation"].holds(o["A.tip_start_elevation_deg"]),
                 P["case2.tip_elevation"].band_text,
             ),
-            Row(
-                "A (boom raised again): peak tilt",
-                bA.paper,
-                _fmt(o["A.peak_tilt_deg"], 2) + " deg",
-                bA.holds(o["A.peak_tilt_deg"]),
-                bA.band_text,
-            ),
-            Row(
-                "B (boom stopped): peak tilt",
-                bB.paper,
-                _fmt(o["B.peak_tilt_deg"], 2) + " deg",
-                bB.holds(o["B.peak_tilt_deg"]),
-                bB.band_text,
-            ),
+            _band_row("A (boom raised again): peak tilt", bA, o["A.peak_tilt_deg"], digits=2),
+            _band_row("B (boom stopped): peak tilt", bB, o["B.peak_tilt_deg"], digits=2),
             Row(
                 "peak tilt A above B",
                 "yes (5.5 vs < 4)",
@@ -784,20 +778,8 @@ def comparison(n: int, o: dict) -> list[Row]:
                 and P["case3.speed_18"].holds(o["18.mean_speed_deg_s"]),
                 f"{P['case3.speed_27'].band_text}; {P['case3.speed_18'].band_text}",
             ),
-            Row(
-                "27 deg/s: rocking about a-c",
-                bac.paper,
-                _fmt(o["27.rock_ac_deg"], 2) + " deg",
-                bac.holds(o["27.rock_ac_deg"]),
-                bac.band_text,
-            ),
-            Row(
-                "27 deg/s: rocking about c-d",
-                bcd.paper,
-                _fmt(o["27.rock_cd_deg"], 2) + " deg",
-                bcd.holds(o["27.rock_cd_deg"]),
-                bcd.band_text,
-            ),
+            _band_row("27 deg/s: rocking about a-c", bac, o["27.rock_ac_deg"], digits=2),
+            _band_row("27 deg/s: rocking about c-d", bcd, o["27.rock_cd_deg"], digits=2),
             Row(
                 "18 deg/s: rocking about a-c / c-d",
                 br.paper,
