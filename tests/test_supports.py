@@ -190,3 +190,32 @@ def test_soil_settles_under_load():
     F = sim.support_forces[:4]
     np.testing.assert_allclose(s, 1e-7 * F, rtol=0.02)  # Duhamel steady state: s = compliance F
     assert 0.003 < s.max() < 0.03
+
+
+def test_sudden_slip_loses_the_momentum_of_the_reference_not_of_a_whole_step():
+    """3 m/s put on a crane standing on its wheels (low friction): the bristles saturate within
+    microseconds, so over the first 0.2 s the speed follows the Radau reference within 2 %; the
+    step's friction takes the bristles' implicit (saturating) end-of-step value (an explicit
+    z + dt dz/dt would apply many times mu F_n for a whole step: 2.19 instead of 2.79 m/s)."""
+    import os
+    import sys
+
+    sys.path.insert(0, os.path.dirname(__file__))
+    import reference_solution as rs
+
+    def start():
+        sim = Simulator(reference().with_friction(0.08, 0.03))
+        sim.reset(payload=0.0, mode="wheels", elevation=10 * DEG, telescope=9.5, rope=2.0)
+        sim.x[14:17] += sim.base_rotation.T @ np.array([0.0, 3.0, 0.0])
+        return sim
+
+    sim = start()
+    ref = rs.reference_trajectory(sim, np.array([sim.t + 0.2]), rtol=1e-7)
+    assert ref["success"], ref["message"]
+    probe = start()
+    probe.set_state(ref["state"][0])
+    v_ref = np.linalg.norm((probe.base_rotation @ probe.x[14:17])[:2])
+    sim.advance(0.2)
+    v = np.linalg.norm((sim.base_rotation @ sim.x[14:17])[:2])
+    assert v_ref == pytest.approx(2.79, abs=0.02)
+    assert v == pytest.approx(v_ref, rel=0.02), (v, v_ref)

@@ -157,14 +157,21 @@ def contact_forces(prm, x, cfg, t, w, out, dt, implicit, mask):
             z = x[IZ + 2 * c + a]
             zd, eta = lugre_rate(lg, z, va)
             f = -(lg[2] * z + lg[3] * zd + lg[4] * va) * fn
-            if implicit:
-                # dz/dt sensitivity to v (eta' neglected), clipped to [0, 1]
-                g = 1.0 - lg[2] * z * (1.0 if va > 0 else -1.0 if va < 0 else 0.0) / eta
+            if implicit and dt > 0.0:
+                # the friction at the step's end: the bristles' backward-Euler value (as in
+                # update_bristles) z+ = (z + dt v) / (1 + dt sigma_0 |v| / eta), which saturates
+                # at eta / sigma_0 however large dt sigma_0 |v| (an explicit z + dt dz/dt would
+                # not: a sudden slip would see a bristle force many times mu F_n), mean rate
+                # (z+ - z) / dt; and dz+/dv (eta' neglected)
+                den = 1.0 + dt * lg[2] * abs(va) / eta
+                zn = (z + dt * va) / den
+                sg = 1.0 if va > 0 else -1.0 if va < 0 else 0.0
+                g = (1.0 - lg[2] * sg * zn / eta) / den  # dz+/dv / dt, in [0, 1]
                 if g < 0.0:
                     g = 0.0
                 elif g > 1.0:
                     g = 1.0
-                f -= lg[2] * dt * zd * fn
+                f = -(lg[2] * zn + lg[3] * (zn - z) / dt + lg[4] * va) * fn
                 dcoef = fn * ((lg[2] * dt + lg[3]) * g + lg[4])
                 for i in range(nv):
                     Ja = J[a, i]
