@@ -55,7 +55,7 @@ from crane_env.physics.outputs import base_rpy, tilt_angle
 IDX = np.r_[L.Q, L.V, L.Z, L.S]
 NY = IDX.size
 #: with the hydraulic drive: the above and XSP, PCH, QP, LD, LDD, EN
-IDX_HYD = np.r_[IDX, L.XSP, L.PCH, L.QP, L.LD, L.LDD, L.EN]
+IDX_HYD = np.r_[IDX, L.XSP, L.PCH, L.QP, L.LD, L.LDD, L.EN, L.VV]
 NY_HYD = IDX_HYD.size
 
 
@@ -107,6 +107,7 @@ def default_atol(hydraulic: bool = False) -> np.ndarray:
     atol[L.LD] = 1e-9
     atol[L.LDD] = 1e-7
     atol[L.EN] = 1e-3
+    atol[L.VV] = 1e-12
     return atol[IDX_HYD if hydraulic else IDX]
 
 
@@ -149,6 +150,7 @@ class ReferenceODE:
         floor[L.LD] = 1e-3
         floor[L.LDD] = 1e-2
         floor[L.EN] = 1e3
+        floor[L.VV] = 1e-6
         self._hfloor = floor[self.idx]
 
     @classmethod

@@ -197,3 +197,32 @@ def test_case_study_3_swing_speeds_are_reachable_by_a_steady_voltage(hsim, targe
         else:
             lo = mid
     assert speed(hi) == pytest.approx(target, abs=1.0), f"{target} deg/s at {hi:.2f} V"
+
+
+def test_an_overrunning_winch_cavitates_instead_of_reaching_negative_pressure(hsim):
+    """Lowering 3 t at full valve from a standstill (the load pulls the motor faster than the pump
+    feeds the inlet chamber): that chamber's pressure stays at or above the vapour pressure, a
+    void opens (the paper's model has none: an unbounded pressure would go below 0 Pa absolute),
+    and it fills again once the valve is back in neutral. Voids are reported by sim.hydraulic."""
+    hsim.reset(swing=math.pi, elevation=50 * DEG, telescope=10.5, rope=4.0, payload=3000.0, drive="hydraulic")
+    hsim.command_valves([0, 0, 0, -10])
+    p_min = math.inf
+    void_max = 0.0
+    for _ in range(30):
+        hsim.advance(0.1)
+        p_min = min(p_min, hsim.chamber_pressures.min())
+        void_max = max(void_max, hsim.hydraulic["void_2"][3])
+    assert p_min >= HYD.p_vapour, p_min
+    assert void_max > 1e-7, f"the inlet chamber of the winch should cavitate (void {void_max:.3g} m^3)"
+    assert void_max <= HYD.winch.hose * 1.000001, "a void holds at most the chamber's volume"
+    hsim.command_valves([0, 0, 0, 0])
+    hsim.advance(5.0)
+    assert hsim.hydraulic["void_2"][3] == 0.0, hsim.hydraulic["void_2"]
+    assert hsim.chamber_pressures.min() >= HYD.p_vapour
+
+
+def test_vapour_pressure_is_validated():
+    with pytest.raises(ValueError, match="p_vapour"):
+        Hydraulics(p_vapour=-1.0)
+    with pytest.raises(ValueError, match="p_vapour"):
+        Hydraulics(p_vapour=HYD.p_tank)

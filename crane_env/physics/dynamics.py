@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 
 from crane_env.physics._jit import njit
-from crane_env.physics.layout import NB, NC, NV, NVE
+from crane_env.physics.layout import NB, NC, NV, NVE, NX
 
 
 class Work(NamedTuple):
@@ -58,9 +58,10 @@ class Work(NamedTuple):
     tmp: np.ndarray  # (14,) scratch
     dv: np.ndarray  # (14,)
     vel: np.ndarray  # (14,) solver velocity: v and the drum rate
-    hc: np.ndarray  # (8, 4) per chamber: dt / (1 - dt g_P), g, beta/V, dQ/dP (hydraulics)
+    hc: np.ndarray  # (8, 6) per chamber (hydraulics): h / (1 - h g_P), g, beta/V, coupling, net inflow, V/beta
     mask: np.ndarray  # (10,) contact active set of the step: -1 by geometry, 0 open, 1 closed
     gap: np.ndarray  # (10, 2) per contact: compression y - z_P (m) and ground rate y' (m/s)
+    xp: np.ndarray  # (NX,) the step's predicted state, where the forces are linearised
 
 
 def make_work() -> Work:
@@ -87,9 +88,10 @@ def make_work() -> Work:
         np.zeros(NVE),
         np.zeros(NVE),
         np.zeros(NVE),
-        np.zeros((8, 4)),
+        np.zeros((8, 6)),
         np.full(NC, -1.0),
         np.zeros((NC, 2)),
+        np.zeros(NX),
     )
 
 

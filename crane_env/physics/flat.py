@@ -16,7 +16,7 @@ from crane_env.physics._jit import njit
 from crane_env.physics.dynamics import Work
 from crane_env.physics.hydraulics import NH
 from crane_env.physics.integrator import advance
-from crane_env.physics.layout import NB, NC, NV, NVE
+from crane_env.physics.layout import NB, NC, NV, NVE, NX
 from crane_env.physics.model import Params
 from crane_env.physics.outputs import observation_raw
 
@@ -57,9 +57,10 @@ WORK_SHAPES = (
     ("tmp", (NVE,)),
     ("dv", (NVE,)),
     ("vel", (NVE,)),
-    ("hc", (8, 4)),
+    ("hc", (8, 6)),
     ("mask", (NC,)),
     ("gap", (NC, 2)),
+    ("xp", (NX,)),
 )
 assert tuple(n for n, _ in PARAM_SHAPES) == Params._fields
 assert tuple(n for n, _ in WORK_SHAPES) == Work._fields

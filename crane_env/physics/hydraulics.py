@@ -50,6 +50,7 @@ import numpy as np
 
 from crane_env.physics._jit import njit
 from crane_env.physics.layout import (
+    IHP,
     IHPOWER,
     IHPS,
     IHPSUM,
@@ -60,19 +61,20 @@ from crane_env.physics.layout import (
     IHX,
     IHXD,
     ILD,
+    ILDD,
     IPCH,
     IPS,
     IQP,
     ITAU,
+    IV,
+    IVV,
     IXSP,
 )
 
 #: laminar transition pressure of the regularised orifice law, Pa
 P_LAMINAR = 2.0e4
-#: weight of the step's end in the pressure-velocity coupling (1 = backward Euler, as the rest of
-#: the step). 1/2 (trapezoidal, no numerical damping of the oil-column modes) was tried and is
-#: unstable against the backward-Euler mechanics; see the open accuracy defect in
-#: tests/test_hydraulics_accuracy.py
+#: weight of the step's end in the pressure-velocity coupling (1: the force at the end-of-step
+#: pressure, as the BDF2 formula of the rest of the step asks)
 PRESSURE_COUPLING_THETA = 1.0
 
 
@@ -95,8 +97,8 @@ class Valve:
     bypass_closed: float = 0.8
     tau_c: float = 0.03  # s
     # anti-cavitation make-up check valves from tank into each chamber [assumed]; an overrunning
-    # load (a fast-lowered winch) can still pull a chamber below 0 Pa absolute (no vapour
-    # pressure floor in this model)
+    # load (a fast-lowered winch) can still empty a chamber faster than they refill it: it then
+    # cavitates (Hydraulics.p_vapour)
     a_makeup: float = 6.87e-5  # m^2
 
     def __post_init__(self):
@@ -173,6 +175,9 @@ class Hydraulics:
     relief_gain: float = 1.0e-8  # m^3/(s Pa): full flow at 0.25 MPa override [assumed]
     p_tank: float = 0.3e6  # Pa
     beta: float = 1.2e9  # Pa
+    # cavitation: a chamber that an overrunning load empties faster than it is fed holds its
+    # pressure at the vapour pressure and opens a void (state VV) that must fill again first
+    p_vapour: float = 0.0  # Pa (absolute; that of mineral oil is a few Pa) [assumed]
     k_orifice: float = 0.62 * math.sqrt(2.0 / 870.0)  # m^1.5/kg^0.5
     valves: tuple[Valve, Valve, Valve, Valve] = (Valve(), Valve(), Valve(), Valve())
     swing: Actuator = field(default_factory=lambda: Actuator.motor(1.6e-5, 300.0))
@@ -207,6 +212,9 @@ class Hydraulics:
         ):
             _pos("Hydraulics", f, getattr(self, f))
         _pos("Hydraulics", "motor_inertia", self.motor_inertia, allow_zero=True)
+        _pos("Hydraulics", "p_vapour", self.p_vapour, allow_zero=True)
+        if self.p_vapour >= self.p_tank:
+            raise ValueError(f"Hydraulics.p_vapour must be below p_tank, got {self.p_vapour!r}")
         _pos("Hydraulics", "rope_k", self.rope_k)
         _pos("Hydraulics", "rope_c", self.rope_c, allow_zero=True)
         if self.p_tank >= self.p_relief:
@@ -246,7 +254,8 @@ H_BOOM = 13  # cabin eye (2), along, below, X_min
 H_PUMP = 18  # 5 vertices (p, q) = 10 values
 H_VALVE = 28  # 4 x (a_max, a_bypass, overlap, bypass_closed, tau_c, a_makeup) = 24
 H_ACT = 52  # 4 x (A1, A2, stroke, gear, hose, extra_inertia) = 24
-NH = 76
+H_PV = 76  # vapour pressure
+NH = 77
 
 
 def pack_hydraulics(h: Hydraulics) -> np.ndarray:
@@ -259,6 +268,7 @@ def pack_hydraulics(h: Hydraulics) -> np.ndarray:
     a[H_KREL] = h.relief_gain
     a[H_PE] = h.p_tank
     a[H_BETA] = h.beta
+    a[H_PV] = h.p_vapour
     a[H_K] = h.k_orifice
     J = h.drum_inertia + h.winch.gear**2 * h.motor_inertia
     a[H_DRUM_M] = J / h.drum_radius**2
@@ -446,7 +456,7 @@ def chamber_volumes(hyd, j, X):
 
 
 @njit
-def hydraulic_forces(hyd, x, drive, w, out, dt):
+def hydraulic_forces(hyd, x, drive, w, out, dt, h, alpha):
     """Hydraulic forces B F of the four functions into w.Qc, and the implicit extras
     (w.hc[2 j, 3]: diagonal increment of the velocity matrix, w.hc[2 j + 1, 3]: right-hand
     side increment) for ``hydraulic_implicit``. Returns the energy rates (pump, dissipation,
@@ -466,6 +476,10 @@ def hydraulic_forces(hyd, x, drive, w, out, dt):
     beta = hyd[H_BETA]
     pport = hyd[H_PPORT]
     Q = x[IQP]
+    if dt > 0.0:  # the pump flow at the step's end (its exact lag step, as hydraulic_update)
+        ps_sum = x[IPS] + x[IPS + 1] + x[IPS + 2] + x[IPS + 3]
+        qt = pump_flow_target(hyd, ps_sum)
+        Q = qt + (Q - qt) * math.exp(-dt / hyd[H_TAUP])
     p_sum = 0.0
     power = 0.0
     e_pump = e_diss = e_work = 0.0
@@ -520,8 +534,18 @@ def hydraulic_forces(hyd, x, drive, w, out, dt):
         g2 = beta / V2 * (q2 + A2 * Xd)
         gp1 = beta / V1 * d1
         gp2 = beta / V2 * d2
-        c1 = dt / (1.0 - dt * gp1)
-        c2 = dt / (1.0 - dt * gp2)
+        c1 = h / (1.0 - h * gp1)
+        c2 = h / (1.0 - h * gp2)
+        if alpha != 0.0:  # BDF2: dP = alpha dP_prev + h g(P+), folded into g
+            g1 += alpha * x[IHP + 2 * j] / h
+            g2 += alpha * x[IHP + 1 + 2 * j] / h
+        # a cavitating chamber holds the vapour pressure: no pressure increment, no stiffness
+        w.hc[2 * j, 4], w.hc[2 * j, 5] = q1, V1 / beta
+        w.hc[2 * j + 1, 4], w.hc[2 * j + 1, 5] = q2, V2 / beta
+        if x[IVV + 2 * j] > 0.0:
+            c1 = 0.0
+        if x[IVV + 2 * j + 1] > 0.0:
+            c2 = 0.0
         w.hc[2 * j, 0], w.hc[2 * j, 1], w.hc[2 * j, 2] = c1, g1, beta / V1
         w.hc[2 * j + 1, 0], w.hc[2 * j + 1, 1], w.hc[2 * j + 1, 2] = c2, g2, beta / V2
         # force at the step's end: B (A1 (P1 + dP1) - A2 (P2 + dP2))
@@ -530,8 +554,8 @@ def hydraulic_forces(hyd, x, drive, w, out, dt):
             F = A1 * (P1 - P2)  # motors: torque n D_m (P_1 - P_2), eq. 20 (B carries n)
         w.Qc[vj] += B * F
         th = PRESSURE_COUPLING_THETA
-        w.hc[2 * j, 3] = th * th * dt * B * B * (A1 * A1 * c1 * beta / V1 + A2 * A2 * c2 * beta / V2)
-        w.hc[2 * j + 1, 3] = th * dt * B * (A1 * c1 * g1 - A2 * c2 * g2)
+        w.hc[2 * j, 3] = th * th * h * B * B * (A1 * A1 * c1 * beta / V1 + A2 * A2 * c2 * beta / V2)
+        w.hc[2 * j + 1, 3] = th * h * B * (A1 * c1 * g1 - A2 * c2 * g2)
         out[ITAU + j] = B * F
         # outputs
         out[IHPS + j] = ps
@@ -564,13 +588,63 @@ def hydraulic_forces(hyd, x, drive, w, out, dt):
 
 
 @njit
+def _regime(hyd, P, void):
+    """0: the chamber's flows are smooth in P; 1: port relief open; 3: void. (The make-up
+    valve opening at the tank pressure is no kink: its orifice law is laminar, linear, across
+    the opening.)"""
+    if void > 0.0 or P < hyd[H_PV]:
+        return 3
+    if P > hyd[H_PPORT]:
+        return 1
+    return 0
+
+
+@njit
+def hydraulic_event(hyd, x, w, dt):
+    """After a velocity solve (w.dv) at the predicted state x: True when a chamber's predicted
+    end-of-step pressure puts it in another regime (``_regime``: a relief or make-up valve
+    opening or closing, a void opening or filling) than at the step's start, a kink in the flow
+    law within the step (``step`` then splits it into substeps)."""
+    th = PRESSURE_COUPLING_THETA
+    for j in range(4):
+        vj = _VIDX[j]
+        o = H_ACT + 6 * j
+        A1, A2 = hyd[o], hyd[o + 1]
+        _, B = actuator_kinematics(hyd, x, j)
+        dv = w.dv[vj]
+        for s in range(2):
+            k = 2 * j + s
+            c, g, bv = w.hc[k, 0], w.hc[k, 1], w.hc[k, 2]
+            if s == 0:
+                p_new = x[IPCH + k] + c * (g - th * bv * A1 * B * dv)
+            else:
+                p_new = x[IPCH + k] + c * (g + th * bv * A2 * B * dv)
+            void = x[IVV + k]
+            if void > 0.0:  # a void stays open unless its inflow fills it within the step
+                inflow = w.hc[k, 4] + (-A1 if s == 0 else A2) * B * (w.vel[vj] + dv)
+                if void - inflow * dt > 0.0:
+                    continue
+                return True
+            if _regime(hyd, x[IPCH + k], 0.0) != _regime(hyd, p_new, 0.0):
+                return True
+    return False
+
+
+@njit
 def hydraulic_implicit(w, dt):
     """Add the eliminated pressure increments to the velocity system: dt (B F_{n+1}) holds
     dt^2 B^2 sum_k A_k^2 beta / V_k / (1 - dt g_P) dv on the diagonal (see hydraulic_forces)."""
     for j in range(4):
         vj = _VIDX[j]
         w.A[vj, vj] += w.hc[2 * j, 3]
-        w.rhs[vj] += dt * w.hc[2 * j + 1, 3]
+        w.rhs[vj] += w.hc[2 * j + 1, 3]
+
+
+#: time constant (s) with which the reference ODE holds a cavitating chamber at p_v
+CAVITATION_RELAX_TIME = 1.0e-4
+#: a void counts (in the reference ODE) only while the pressure is within this of p_v, Pa: a
+#: void of round-off size on a pressurised chamber must not pull it down to p_v
+CAVITATION_BAND = 1.0e4
 
 
 @njit
@@ -578,9 +652,21 @@ def hydraulic_rates(hyd, x, drive, w, xdot):
     """dx/dt of the hydraulic states for the reference ODE (after ``hydraulic_forces`` with
     dt = 0): chamber pressures g_k, spools (eq. 21), pump flow; P_s is algebraic (rate 0)."""
     p_sum = 0.0
+    pv = hyd[H_PV]
     for j in range(4):
-        xdot[IPCH + 2 * j] = w.hc[2 * j, 1]
-        xdot[IPCH + 1 + 2 * j] = w.hc[2 * j + 1, 1]
+        for s in range(2):
+            k = 2 * j + s
+            g = w.hc[k, 1]
+            P = x[IPCH + k]
+            if (x[IVV + k] > 0.0 and P < pv + CAVITATION_BAND) or (P <= pv and g < 0.0):
+                rate = -g * w.hc[k, 5]  # the void takes the volume deficit
+                if rate > 0.0 and x[IVV + k] >= w.hc[k, 5] * hyd[H_BETA]:
+                    rate = 0.0  # up to the chamber's volume (see _cavitation)
+                xdot[IVV + k] = rate
+                # and the pressure is held at p_v (its crossing's overshoot relaxes at once)
+                xdot[IPCH + k] = (pv - x[IPCH + k]) / CAVITATION_RELAX_TIME
+            else:
+                xdot[IPCH + k] = g
         u = min(max(drive[2 + j], -10.0), 10.0)
         xdot[IXSP + j] = (0.1 * u - x[IXSP + j]) / hyd[H_VALVE + 6 * j + 4]
         p_sum += x[IPS + j]
@@ -588,22 +674,58 @@ def hydraulic_rates(hyd, x, drive, w, xdot):
 
 
 @njit
-def hydraulic_update(hyd, x, drive, w, dt):
-    """After the velocity solve: chamber pressures from the implicit factors, spools (exact
-    first-order step of eq. 21 at the held voltage), pump flow (swash-plate lag to the
-    summing-pressure curve)."""
+def _cavitation(hyd, x, k, p_new, inflow, v_over_beta, dt):
+    """Chamber k's end-of-step pressure (Pa) with cavitation, updating its void x[VV + k]
+    (m^3). inflow: the net volume inflow less the chamber's growth, m^3/s; v_over_beta: the
+    chamber's compliance V / beta, m^3/Pa. While a void is open the pressure is the vapour
+    pressure and the void takes the inflow (up to the chamber's whole volume); a void that fills
+    within the step closes; a pressure increment that would end below the vapour pressure opens
+    a void instead."""
+    pv = hyd[H_PV]
+    void = x[IVV + k]
+    if void > 0.0:
+        void -= dt * inflow
+        if void >= 0.0:
+            # at most the chamber's volume: beyond it the motor or cylinder moves vapour only
+            x[IVV + k] = min(void, v_over_beta * hyd[H_BETA])
+            return pv
+        # filled within the step: the chamber leaves the step liquid at the vapour pressure
+        # (the oil beyond the void's volume is not compressed within this step: first order)
+        x[IVV + k] = 0.0
+        return pv
+    if p_new < pv:
+        x[IVV + k] = (pv - p_new) * v_over_beta
+        return pv
+    return p_new
+
+
+@njit
+def hydraulic_update(hyd, x, xp, drive, w, dt):
+    """After the velocity solve: chamber pressures P+ = P(xp) + the implicit increment (the
+    factors of ``hydraulic_forces`` at the predicted state xp; the increment P+ - P is kept as
+    the BDF2 history), spools (exact first-order step of eq. 21 at the held voltage), pump flow
+    (swash-plate lag to the summing-pressure curve)."""
     p_sum = 0.0
     for j in range(4):
         vj = _VIDX[j]
         o = H_ACT + 6 * j
         A1, A2 = hyd[o], hyd[o + 1]
-        _, B = actuator_kinematics(hyd, x, j)
+        _, B = actuator_kinematics(hyd, xp, j)
         dv = w.dv[vj]
         c1, g1, bv1 = w.hc[2 * j, 0], w.hc[2 * j, 1], w.hc[2 * j, 2]
         c2, g2, bv2 = w.hc[2 * j + 1, 0], w.hc[2 * j + 1, 1], w.hc[2 * j + 1, 2]
         th = PRESSURE_COUPLING_THETA
-        x[IPCH + 2 * j] += c1 * (g1 - th * bv1 * A1 * B * dv)
-        x[IPCH + 1 + 2 * j] += c2 * (g2 + th * bv2 * A2 * B * dv)
+        p1 = xp[IPCH + 2 * j] + c1 * (g1 - th * bv1 * A1 * B * dv)
+        p2 = xp[IPCH + 1 + 2 * j] + c2 * (g2 + th * bv2 * A2 * B * dv)
+        # cavitation (complementarity P >= p_v, void >= 0): a cavitating chamber's void takes
+        # the net inflow of the step; oil beyond it compresses; a pressure below p_v opens a void
+        xd = B * (xp[IV + vj] + dv) if vj < 13 else B * (xp[ILDD] + dv)
+        p1 = _cavitation(hyd, x, 2 * j, p1, w.hc[2 * j, 4] - A1 * xd, w.hc[2 * j, 5], dt)
+        p2 = _cavitation(hyd, x, 2 * j + 1, p2, w.hc[2 * j + 1, 4] + A2 * xd, w.hc[2 * j + 1, 5], dt)
+        x[IHP + 2 * j] = p1 - x[IPCH + 2 * j]  # BDF2 history
+        x[IHP + 1 + 2 * j] = p2 - x[IPCH + 1 + 2 * j]
+        x[IPCH + 2 * j] = p1
+        x[IPCH + 1 + 2 * j] = p2
         # spool, eq. 21: tau_c dx/dt = k_sp u - x, k_sp = 0.1 1/V, u saturated at +-10 V
         u = min(max(drive[2 + j], -10.0), 10.0)
         target = 0.1 * u

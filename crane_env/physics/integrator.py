@@ -1,33 +1,42 @@
 """The physics step: one compiled pipeline, kinematics -> supports -> ground -> drive ->
 dynamics -> integrate -> finite check (Brax ``pipeline.step`` style).
 
-Scheme: linearly implicit (semi-implicit) Euler in the velocities. The stiff parts of the force
-f(q, v, t) (the Kelvin-Voigt supports, c = 2.55e6 N s/m per outrigger; the LuGre bristles;
-the servo) are linearised, D = -df/dv and K = -df/dq, and the velocity update solves
+Scheme: linearly implicit, variable-step BDF2 (second order, L-stable). Every state y with
+dy/dt = f(y) (configuration, velocities, drum, chamber pressures) takes
 
-    (M + dt D + dt^2 K) dv = dt (f_n - b_n - dt K v_n),    v+ = v + dv,    q+ = q (+) dt v+
+    y+ = y + alpha dy_prev + h f(y+),    h = gam dt
 
-(Featherstone M, b from CRBA/RNEA at the step's start; ``(+)`` the free-flyer exponential
-map). It is backward Euler for the linear part and semi-implicit Euler for the rest: L-stable
-for the contact modes (decay rates of thousands per second), first order, stable at a step far
-above the explicit limit (about 2e-4 s for the outriggers). MuJoCo's ``implicitfast``
-integrator takes the same route for damping; the dt^2 K term extends it to the springs. The
-bristle states get their own implicit update at the new velocity; settlement an exact
-exponential step. The ground under the supports and the servo references enter at the step's
-end (backward Euler).
+(alpha = 1/3, gam = 2/3 at a constant step; ``bdf_coefficients``), with dy_prev the previous
+step's increment, kept in the state (HIST_*). The forces are evaluated at the predicted state
+y_p = y + omega dy_prev (``predict``) and linearised there, D = -df/dv and K = -df/dq for the
+stiff parts (the Kelvin-Voigt supports, c = 2.55e6 N s/m per outrigger; the LuGre bristles; the
+servo; the rope; the oil columns, whose pressures are eliminated into the velocity system), so
+the velocity update solves
+
+    (M + h D + h^2 K) dv = h (f_p - b_p - K ((alpha - omega) dq_prev + h v_p))
+                           + (alpha - omega) M dv_prev,    v+ = v_p + dv
+
+(Featherstone M, b from CRBA/RNEA at y_p) and q+ = q (+) (alpha dq_prev + h v+) (``(+)`` the
+free-flyer exponential map). The linearisation's error is quadratic in |y+ - y_p| = O(dt^2),
+so the parts that are not linearised (inertia, Coriolis and gravity terms) keep the order too.
+Without a history (the first step after a reset or a load drop, a step ratio beyond
+``BDF_MAX_RATIO``, contact events) the same code is backward Euler (alpha = omega = 0, gam = 1),
+MuJoCo's ``implicitfast`` route extended by the dt^2 K term. The bristle states get their own
+backward-Euler update at the new velocity, settlement an exact exponential step, the spools and
+the pump's swash plate exact first-order steps at the held command (first order where they
+couple back). The ground under the supports and the servo references enter at the step's end.
 
 Contact events: the compression-only law switches when a support lands or lifts. After each
 velocity solve the contacts' end-of-step state is predicted (``contact_active_set``); a contact
 that closes or opens within the step is switched and the step solved again (an active-set
 iteration, at most ``MAX_ACTIVE_SET_PASSES`` solves). Such a step, and the
 ``EVENT_TAIL_STEPS`` after it while the contact transient (time scale about 2 ms) decays, is
-split into ``EVENT_SUBSTEPS`` substeps. Events are rare, so this costs little on average and
-brings support forces at touchdowns within 2 % of a Radau reference.
+split into ``EVENT_SUBSTEPS`` backward-Euler substeps (monotone where the force has a kink).
+Events are rare, so this costs little on average and brings support forces at touchdowns
+within 2 % of a Radau reference.
 
 The default physics step is ``CraneModel.dt`` = 5 ms; its accuracy against a Radau reference
-(rtol 1e-9) is tested in tests/test_integrator.py. Being first order, the step adds numerical
-damping of about omega dt / 2 to a lightly damped mode of frequency omega (0.045 on the 3 Hz
-wheel mode); tests of modal damping use a 1 ms step.
+(rtol 1e-9) is tested in tests/test_integrator.py and tests/test_hydraulics_accuracy.py.
 
 ``derivatives`` evaluates the same equations as an ODE right-hand side (for scipy's
 ``solve_ivp`` reference solutions and the energy test).
@@ -62,6 +71,7 @@ from crane_env.physics.hydraulics import (
     H_DRUM_M,
     H_ROPE_C,
     H_ROPE_K,
+    hydraulic_event,
     hydraulic_forces,
     hydraulic_implicit,
     hydraulic_rates,
@@ -73,8 +83,14 @@ from crane_env.physics.layout import (
     IEVT,
     IFN,
     IGY,
+    IHDT,
+    IHP,
+    IHQ,
+    IHV,
     ILD,
     ILDD,
+    IPCH,
+    IPS,
     IQ,
     IS,
     ITAU,
@@ -183,6 +199,8 @@ MAX_ACTIVE_SET_PASSES = 4
 #: substeps of a step in which a contact closes or opens (and of the steps right after it)
 EVENT_SUBSTEPS = 8
 EVENT_TAIL_STEPS = 2.0
+#: substeps of a step in which a hydraulic valve (relief, make-up) or a void switches
+HYD_EVENT_SUBSTEPS = 4
 
 
 @njit
@@ -224,45 +242,135 @@ def _drive_inertia(prm, x, drive, w):
 
 
 @njit
-def integrate_q(x, dt):
-    """q+ = q (+) dt v for the free-flyer base and the joints (v read from x[V]).
-
-    Base: p+ = p + dt R v_lin; quaternion multiplied by exp(dt omega / 2) (exact rotation of
-    the body-frame angular velocity over the step), then renormalised.
-    """
+def _advance_q(x, a, b, c, wx, wy, wz):
+    """q+ = q (+) increment: base position += (a, b, c) (world, m); quaternion multiplied by
+    exp((wx, wy, wz) / 2) (a body-frame rotation vector, rad), then renormalised."""
+    x[0] += a
+    x[1] += b
+    x[2] += c
     qw, qx, qy, qz = x[3], x[4], x[5], x[6]
-    # R v_lin
-    vx, vy, vz = x[14], x[15], x[16]
-    r00 = 1 - 2 * (qy * qy + qz * qz)
-    r01 = 2 * (qx * qy - qw * qz)
-    r02 = 2 * (qx * qz + qw * qy)
-    r10 = 2 * (qx * qy + qw * qz)
-    r11 = 1 - 2 * (qx * qx + qz * qz)
-    r12 = 2 * (qy * qz - qw * qx)
-    r20 = 2 * (qx * qz - qw * qy)
-    r21 = 2 * (qy * qz + qw * qx)
-    r22 = 1 - 2 * (qx * qx + qy * qy)
-    x[0] += dt * (r00 * vx + r01 * vy + r02 * vz)
-    x[1] += dt * (r10 * vx + r11 * vy + r12 * vz)
-    x[2] += dt * (r20 * vx + r21 * vy + r22 * vz)
-    wx, wy, wz = x[17], x[18], x[19]
-    om = math.sqrt(wx * wx + wy * wy + wz * wz)
-    th = om * dt
-    if om > 0.0:
-        s = math.sin(0.5 * th) / om
-        c = math.cos(0.5 * th)
+    th = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if th > 0.0:
+        s = math.sin(0.5 * th) / th
+        co = math.cos(0.5 * th)
     else:
-        s = 0.5 * dt
-        c = 1.0
-    dw, dx, dy, dz = c, s * wx, s * wy, s * wz
+        s = 0.5
+        co = 1.0
+    dw, dx, dy, dz = co, s * wx, s * wy, s * wz
     nw = qw * dw - qx * dx - qy * dy - qz * dz
     nx = qw * dx + qx * dw + qy * dz - qz * dy
     ny = qw * dy - qx * dz + qy * dw + qz * dx
     nz = qw * dz + qx * dy - qy * dx + qz * dw
     n = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
     x[3], x[4], x[5], x[6] = nw * n, nx * n, ny * n, nz * n
+
+
+@njit
+def _base_rotation(x):
+    """R_0^6 (frame 6 -> world) of the quaternion in x as nine scalars, row-major."""
+    qw, qx, qy, qz = x[3], x[4], x[5], x[6]
+    return (
+        1 - 2 * (qy * qy + qz * qz),
+        2 * (qx * qy - qw * qz),
+        2 * (qx * qz + qw * qy),
+        2 * (qx * qy + qw * qz),
+        1 - 2 * (qx * qx + qz * qz),
+        2 * (qy * qz - qw * qx),
+        2 * (qx * qz - qw * qy),
+        2 * (qy * qz + qw * qx),
+        1 - 2 * (qx * qx + qy * qy),
+    )
+
+
+@njit
+def integrate_q(x, dt):
+    """q+ = q (+) dt v for the free-flyer base and the joints (v read from x[V]).
+
+    Base: p+ = p + dt R v_lin; quaternion multiplied by exp(dt omega / 2) (exact rotation of
+    the body-frame angular velocity over the step), then renormalised.
+    """
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _base_rotation(x)
+    vx, vy, vz = x[14], x[15], x[16]
+    _advance_q(
+        x,
+        dt * (r00 * vx + r01 * vy + r02 * vz),
+        dt * (r10 * vx + r11 * vy + r12 * vz),
+        dt * (r20 * vx + r21 * vy + r22 * vz),
+        dt * x[17],
+        dt * x[18],
+        dt * x[19],
+    )
     for k in range(7):
         x[7 + k] += dt * x[20 + k]
+
+
+@njit
+def integrate_q_bdf(x, xp, h, alpha):
+    """The position update of the (variable-step) BDF2 formula, q+ = q (+) (alpha dq_prev +
+    h v+), with dq_prev the previous step's increment (x[HIST_Q]; the base's translation kept
+    in world coordinates, its rotation vector in body coordinates, which the rotation leaves
+    unchanged), and the translation rate R v+ with R of the predicted state xp. alpha = 0,
+    h = dt, xp = x is ``integrate_q``. The increment is stored for the next step.
+    """
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = _base_rotation(xp)
+    vx, vy, vz = x[14], x[15], x[16]
+    a = alpha * x[IHQ] + h * (r00 * vx + r01 * vy + r02 * vz)
+    b = alpha * x[IHQ + 1] + h * (r10 * vx + r11 * vy + r12 * vz)
+    c = alpha * x[IHQ + 2] + h * (r20 * vx + r21 * vy + r22 * vz)
+    wx = alpha * x[IHQ + 3] + h * x[17]
+    wy = alpha * x[IHQ + 4] + h * x[18]
+    wz = alpha * x[IHQ + 5] + h * x[19]
+    _advance_q(x, a, b, c, wx, wy, wz)
+    x[IHQ], x[IHQ + 1], x[IHQ + 2] = a, b, c
+    x[IHQ + 3], x[IHQ + 4], x[IHQ + 5] = wx, wy, wz
+    for k in range(7):
+        d = alpha * x[IHQ + 6 + k] + h * x[20 + k]
+        x[7 + k] += d
+        x[IHQ + 6 + k] = d
+
+
+#: a step whose length differs from the previous one's by more than this factor (either way)
+#: restarts BDF2 with a backward-Euler step
+BDF_MAX_RATIO = 2.0
+
+
+@njit
+def bdf_coefficients(x, dt):
+    """(alpha, gamma) of the variable-step BDF2 formula y+ = y + alpha dy_prev + gamma dt f(y+)
+    with omega = dt / dt_prev: alpha = omega^2 / (1 + 2 omega), gamma = (1 + omega) / (1 + 2
+    omega) (1/3, 2/3 at a constant step). Without a usable history (x[HIST_DT] = 0 after a
+    reset, a load drop or a contact event; a step ratio beyond BDF_MAX_RATIO) backward Euler:
+    (0, 1)."""
+    hp = x[IHDT]
+    if hp <= 0.0:
+        return 0.0, 1.0, 0.0
+    om = dt / hp
+    if om > BDF_MAX_RATIO:  # a shorter step after a longer one is stable at any ratio
+        return 0.0, 1.0, 0.0
+    return om * om / (1.0 + 2.0 * om), (1.0 + om) / (1.0 + 2.0 * om), om
+
+
+@njit
+def predict(x, xp, om):
+    """The predicted state xp = x (+) om dx_prev (linear extrapolation of the last step's
+    increments: configuration, velocities, drum, chamber pressures; om = 0 copies x). The
+    step's forces are evaluated and linearised at xp, so the linearisation's error, quadratic
+    in the distance from xp to the step's end, is O(dt^4) and the step keeps BDF2's order even
+    where the force is not linearised (inertia, Coriolis and gravity terms, the flows'
+    dependence on the actuator position)."""
+    for i in range(NX):
+        xp[i] = x[i]
+    if om == 0.0:
+        return
+    _advance_q(xp, om * x[IHQ], om * x[IHQ + 1], om * x[IHQ + 2], om * x[IHQ + 3], om * x[IHQ + 4], om * x[IHQ + 5])
+    for k in range(7):
+        xp[7 + k] += om * x[IHQ + 6 + k]
+    for i in range(NV):
+        xp[IV + i] += om * x[IHV + i]
+    xp[ILD] += om * x[IHQ + 13]
+    xp[ILDD] += om * x[IHV + 13]
+    for k in range(8):
+        xp[IPCH + k] += om * x[IHP + k]
 
 
 @njit
@@ -277,13 +385,17 @@ def _finite(x):
 
 
 @njit
-def _solve(prm, cfg, x, drive, w, out, dt):
-    """Steps 1-4 of the pipeline: the velocity increment w.dv of one step of dt, with the
-    contact active set iterated. Returns (status, active set changed). x is not modified
+def _solve(prm, cfg, x, drive, w, out, dt, alpha, gam):
+    """Steps 1-4 of the pipeline: the velocity increment w.dv = v+ - x[V] of one step of dt,
+    with the contact active set iterated; x is the predicted state (``predict``), where the
+    forces are linearised. alpha is the BDF2 history weight less the prediction's (the history
+    increments not yet in x), gam the implicit weight (``bdf_coefficients``; (0, 1) with x the
+    state itself is backward Euler). Returns (status, active set changed). x is not modified
     (but for the pump-line pressures' warm start)."""
     t = x[T]
     q = x[IQ : IQ + 14]
     v = x[IV : IV + 13]
+    h = gam * dt
     # 1. kinematics, inertias, M and bias (eq. 1)
     kinematics(prm, q, w)
     spatial_inertias(prm, x[PAYLOAD], w)
@@ -293,6 +405,12 @@ def _solve(prm, cfg, x, drive, w, out, dt):
     _drive_inertia(prm, x, drive, w)
     vel = w.vel
     hydraulic = drive[0] == 2.0
+    # the history's position increment in velocity coordinates (the base's translation from
+    # world to frame-6 coordinates), alpha dq_prev
+    R0 = w.R[0]
+    d0 = alpha * (R0[0, 0] * x[IHQ] + R0[1, 0] * x[IHQ + 1] + R0[2, 0] * x[IHQ + 2])
+    d1 = alpha * (R0[0, 1] * x[IHQ] + R0[1, 1] * x[IHQ + 1] + R0[2, 1] * x[IHQ + 2])
+    d2 = alpha * (R0[0, 2] * x[IHQ] + R0[1, 2] * x[IHQ + 1] + R0[2, 2] * x[IHQ + 2])
     for c in range(NC):
         w.mask[c] = -1.0
     ep = ed = ew = 0.0
@@ -304,16 +422,23 @@ def _solve(prm, cfg, x, drive, w, out, dt):
         joint_stops(prm, x, w, True)
         drive_forces(prm, x, drive, t + dt, w, out, True)
         if hydraulic:  # eqs. 9-21
-            ep, ed, ew = hydraulic_forces(prm.hyd, x, drive, w, out, dt)
-        # 4. dynamics, linearly implicit: (M + dt D + dt^2 K) dv = dt (f - b - dt K v)
+            ep, ed, ew = hydraulic_forces(prm.hyd, x, drive, w, out, dt, h, alpha)
+        # 4. dynamics, linearly implicit BDF2 (h = gam dt; alpha = 0, h = dt: backward Euler):
+        # (M + h D + h^2 K) dv = h (f - b - K (alpha dq_prev + h v)) + alpha M dv_prev
         for i in range(NVE):
             s = w.Qc[i] - w.b[i]
+            m = 0.0
             for j in range(NVE):
-                s -= dt * w.K[i, j] * vel[j]
-                w.A[i, j] = w.M[i, j] + dt * w.D[i, j] + dt * dt * w.K[i, j]
-            w.rhs[i] = dt * s
+                if j < 3:
+                    dq = d0 if j == 0 else d1 if j == 1 else d2
+                else:
+                    dq = alpha * x[IHQ + j]
+                s -= w.K[i, j] * (h * vel[j] + dq)
+                m += w.M[i, j] * x[IHV + j]
+                w.A[i, j] = w.M[i, j] + h * w.D[i, j] + h * h * w.K[i, j]
+            w.rhs[i] = h * s + alpha * m
         if hydraulic:  # the pressures' implicit increments, eliminated into the velocity system
-            hydraulic_implicit(w, dt)
+            hydraulic_implicit(w, h)
         if not cholesky_solve(w.A, w.rhs, w.dv):
             out[STATUS] = STATUS_SINGULAR
             return STATUS_SINGULAR, changed
@@ -321,6 +446,10 @@ def _solve(prm, cfg, x, drive, w, out, dt):
         if not contact_active_set(prm, cfg, x, w, dt):
             break
         changed = True
+    if hydraulic and not changed and hydraulic_event(prm.hyd, x, w, dt):
+        w.tmp[3] = 1.0  # a valve kink within the step: BDF2 substeps (see ``step``)
+    else:
+        w.tmp[3] = 0.0
     w.tmp[0] = ep  # energy rates for _commit
     w.tmp[1] = ed
     w.tmp[2] = ew
@@ -328,26 +457,39 @@ def _solve(prm, cfg, x, drive, w, out, dt):
 
 
 @njit
-def _commit(prm, x, drive, w, out, dt):
-    """Steps 5-6: apply w.dv, integrate q, bristles, ground, time; finite check."""
+def _commit(prm, x, xp, drive, w, out, dt, alpha, gam):
+    """Steps 5-6: the new velocity xp[V] + w.dv, integrate q, pressures, bristles, ground,
+    time; store the BDF2 history; finite check."""
     t = x[T]
-    v = x[IV : IV + 13]
+    h = gam * dt
     hydraulic = drive[0] == 2.0
     if hydraulic:
         x[IEN] += dt * w.tmp[0]
         x[IEN + 1] += dt * w.tmp[1]
         x[IEN + 2] += dt * w.tmp[2]
+        for j in range(4):
+            x[IPS + j] = xp[IPS + j]  # the pump-line pressures solved in the step
     # 5. integrate
     for i in range(NV):
-        v[i] += w.dv[i]
+        vn = xp[IV + i] + w.dv[i]
+        x[IHV + i] = vn - x[IV + i]
+        x[IV + i] = vn
     if hydraulic:
-        x[ILDD] += w.dv[13]
-        x[ILD] += dt * x[ILDD]
-        hydraulic_update(prm.hyd, x, drive, w, dt)
-    integrate_q(x, dt)
+        vn = xp[ILDD] + w.dv[13]
+        x[IHV + 13] = vn - x[ILDD]
+        x[ILDD] = vn
+        d = alpha * x[IHQ + 13] + h * vn
+        x[ILD] += d
+        x[IHQ + 13] = d
+        hydraulic_update(prm.hyd, x, xp, drive, w, dt)
+    else:
+        x[IHV + 13] = 0.0
+        x[IHQ + 13] = 0.0
+    integrate_q_bdf(x, xp, h, alpha)
     update_bristles(prm, x, out, w, dt)
     update_ground(prm, x, out, w, t, dt)
     x[T] = t + dt
+    x[IHDT] = dt
     # 6. finite check
     if not _finite(x):
         out[STATUS] = STATUS_NONFINITE
@@ -360,28 +502,54 @@ def _commit(prm, x, drive, w, out, dt):
 def step(prm, cfg, x, drive, w, out, dt):
     """Advance the state x (NX,) by one physics step dt (s) in place. Returns the status.
 
+    The step is the linearly implicit variable-step BDF2 formula (second order, L-stable),
+    linearised at the predicted state (``predict``), when the state carries the previous step's
+    increments; else backward Euler (the first step after a reset or a load drop, and the steps
+    of a contact event).
+
     When a contact closes or opens within the step (an event the fixed step would smear over
     the whole step, with the contacts' 2 ms time scale), the step is redone as
-    ``EVENT_SUBSTEPS`` substeps, and so are the ``EVENT_TAIL_STEPS`` steps after it, while the
-    contact transient decays. ``out`` receives the forces at the (last sub)step's start. On a
-    non-finite result or a singular iteration matrix x is left at its last finite value and the
-    status says which.
+    ``EVENT_SUBSTEPS`` backward-Euler substeps, and so are the ``EVENT_TAIL_STEPS`` steps after
+    it, while the contact transient decays. ``out`` receives the forces at the (last sub)step's
+    predicted state. On a non-finite result or a singular iteration matrix x is left at its last
+    finite value and the status says which.
     """
-    status, changed = _solve(prm, cfg, x, drive, w, out, dt)
+    xp = w.xp
+    alpha, gam, om = bdf_coefficients(x, dt)
+    if x[IEVT] > 0.0:
+        alpha, gam, om = 0.0, 1.0, 0.0
+    predict(x, xp, om)
+    status, changed = _solve(prm, cfg, xp, drive, w, out, dt, alpha - om, gam)
     if status != STATUS_OK:
         return status
+    if not changed and x[IEVT] <= 0.0 and w.tmp[3] > 0.0:
+        # a relief, make-up valve or void switches within the step: HYD_EVENT_SUBSTEPS BDF2
+        # substeps (variable step: ratio 1 / HYD_EVENT_SUBSTEPS, then 1); the next full step
+        # restarts with backward Euler (ratio beyond BDF_MAX_RATIO)
+        hs = dt / HYD_EVENT_SUBSTEPS
+        for _ in range(HYD_EVENT_SUBSTEPS):
+            a, g, o = bdf_coefficients(x, hs)
+            predict(x, xp, o)
+            status, _c = _solve(prm, cfg, xp, drive, w, out, hs, a - o, g)
+            if status != STATUS_OK:
+                return status
+            status = _commit(prm, x, xp, drive, w, out, hs, a, g)
+            if status != STATUS_OK:
+                return status
+        return STATUS_OK
     if changed:
         x[IEVT] = EVENT_TAIL_STEPS
     elif x[IEVT] > 0.0:
         x[IEVT] -= 1.0
     else:
-        return _commit(prm, x, drive, w, out, dt)
-    h = dt / EVENT_SUBSTEPS
+        return _commit(prm, x, xp, drive, w, out, dt, alpha, gam)
+    hs = dt / EVENT_SUBSTEPS
     for _ in range(EVENT_SUBSTEPS):
-        status, _c = _solve(prm, cfg, x, drive, w, out, h)
+        predict(x, xp, 0.0)
+        status, _c = _solve(prm, cfg, xp, drive, w, out, hs, 0.0, 1.0)
         if status != STATUS_OK:
             return status
-        status = _commit(prm, x, drive, w, out, h)
+        status = _commit(prm, x, xp, drive, w, out, hs, 0.0, 1.0)
         if status != STATUS_OK:
             return status
     return STATUS_OK
@@ -401,7 +569,7 @@ def evaluate(prm, cfg, x, drive, w, out):
     joint_stops(prm, x, w, False)
     drive_forces(prm, x, drive, x[T], w, out, False)
     if drive[0] == 2.0:
-        hydraulic_forces(prm.hyd, x, drive, w, out, 0.0)
+        hydraulic_forces(prm.hyd, x, drive, w, out, 0.0, 0.0, 0.0)
 
 
 @njit
@@ -448,7 +616,7 @@ def derivatives(prm, cfg, x, drive, w, out, xdot):
     drive_forces(prm, x, drive, t, w, out, False)
     hydraulic = drive[0] == 2.0
     if hydraulic:
-        ep, ed, ew = hydraulic_forces(prm.hyd, x, drive, w, out, 0.0)
+        ep, ed, ew = hydraulic_forces(prm.hyd, x, drive, w, out, 0.0, 0.0, 0.0)
         xdot[IEN] = ep
         xdot[IEN + 1] = ed
         xdot[IEN + 2] = ew

@@ -30,6 +30,15 @@ PS        4           pump-line pressures P_s, Pa (algebraic; kept as the solver
 EN        4           energy integrals, J: pump (P_s - P_e) Q, orifice and relief dissipation,
                       actuator work of the gauge pressures, spare
 EVENT_STEPS 1         steps still to be split into substeps after a contact event (integrator)
+HIST_V    14          BDF2 history: the previous step's velocity increment (V and the drum rate)
+HIST_Q    14          BDF2 history: the previous step's position increment in velocity
+                      coordinates, but the base's translation in world coordinates (m): [0:3]
+                      world translation, [3:6] body rotation vector (rad), [6:13] q7..q13,
+                      [13] L_d
+HIST_P    8           BDF2 history: the previous step's chamber-pressure increments, Pa
+HIST_DT   1           length of the previous step, s (0: no history, the next step is BE)
+VV        8           vapour (void) volume of each chamber, m^3, same order as PCH: > 0 while
+                      the chamber cavitates (its pressure then sits at the vapour pressure)
 ========  ==========  ===================================================================
 
 The solver's velocity has 14 entries: V (13) and the drum rate LDD.
@@ -75,7 +84,12 @@ ILDD = ILD + 1  # 79
 IPS = ILDD + 1  # 80
 IEN = IPS + 4  # 84
 IEVT = IEN + 4  # 88
-NX = IEVT + 1  # 89
+IHV = IEVT + 1  # 89
+IHQ = IHV + 14  # 103
+IHP = IHQ + 14  # 117
+IHDT = IHP + 8  # 125
+IVV = IHDT + 1  # 126
+NX = IVV + 8  # 134
 NVE = 14  # solver unknowns: 13 velocities + drum
 
 Q = slice(IQ, IQ + NQ)
@@ -99,6 +113,11 @@ LDD = ILDD
 PS = slice(IPS, IPS + 4)
 EN = slice(IEN, IEN + 4)
 EVENT_STEPS = IEVT
+HIST_V = slice(IHV, IHV + 14)
+HIST_Q = slice(IHQ, IHQ + 14)
+HIST_P = slice(IHP, IHP + 8)
+HIST_DT = IHDT
+VV = slice(IVV, IVV + 8)
 
 DRIVE_MODE = 0
 DRIVE_T0 = 1

@@ -418,6 +418,7 @@ class Simulator:
     def drop_load(self) -> None:
         """Release the payload: its mass leaves the hook at once (case study 1, scenario B)."""
         self.x[L.PAYLOAD] = 0.0
+        self.x[L.HIST_DT] = 0.0  # the mass jumps: the next step starts afresh (backward Euler)
         self._refresh()
 
     def advance(self, duration: float) -> int:
@@ -604,7 +605,8 @@ class Simulator:
 
     @property
     def hydraulic(self) -> dict:
-        """Per function (swing, boom, telescope, winch): P_s, Q_i, Q_o, Q_e, X, X_dot; and
+        """Per function (swing, boom, telescope, winch): P_s, P_1, P_2 (Pa), x_sp, Q_i, Q_o, Q_e
+        (m^3/s), X, X_dot, void_1, void_2 (cavitation voids of the chambers, m^3); and
         pump_flow (m^3/s), summing_pressure (Pa), power (W), energies (J)."""
         o = self.out
         return {
@@ -617,6 +619,8 @@ class Simulator:
             "Q_e": o[L.H_QE].copy(),
             "X": o[L.H_X].copy(),
             "X_dot": o[L.H_XD].copy(),
+            "void_1": self.x[L.VV][0::2].copy(),
+            "void_2": self.x[L.VV][1::2].copy(),
             "pump_flow": float(o[L.H_PUMPQ]),
             "summing_pressure": float(o[L.H_PSUM]),
             "power": float(o[L.H_POWER]),
