@@ -460,16 +460,21 @@ def hydraulic_forces(hyd, x, drive, w, out, dt, h, alpha):
     """Hydraulic forces B F of the four functions into w.Qc, and the implicit extras
     (w.hc[2 j, 3]: diagonal increment of the velocity matrix, w.hc[2 j + 1, 3]: right-hand
     side increment) for ``hydraulic_implicit``. Returns the energy rates (pump, dissipation,
-    gauge actuator work), W.
+    gauge actuator work), W. x is the step's predicted state; dt the step (s, for the spools
+    and the pump), h its implicit weight (gamma dt, s), alpha the BDF2 history weight less the
+    prediction's (see integrator.py); dt = h = alpha = 0 evaluates the rates only.
 
     Per chamber k, eq. 12/13/18/19 reads dP_k/dt = g_k = beta / V_k (Q_k - s_k A_k B v_j) with
     Q_k the net inflow (valve, reliefs, make-up) and s_k = +1 (chamber 1) / -1 (chamber 2).
-    Linearly implicit: dP_k = dt (g_k + theta dg_k/dv dv) / (1 - dt dg_k/dP_k) (the actuator
-    speed at v + theta dv, the flows' pressure dependence at the step's end); the mechanics
-    sees the force B (A_1 P_1 - A_2 P_2) at P + theta dP, which adds theta^2 dt^2 B^2 sum_k
-    A_k^2 beta / V_k / (1 - dt g_P) to the diagonal of the velocity system. theta =
-    PRESSURE_COUPLING_THETA. The valve areas are taken at the spool's end-of-step position.
-    Per-chamber factors go to w.hc for ``hydraulic_update``. Flows and pressures for the outputs go to ``out``.
+    Linearly implicit: dP_k = h (g_k + alpha dP_prev / h + theta dg_k/dv dv) / (1 - h dg_k/dP_k)
+    (the actuator speed at v + theta dv, the flows' pressure dependence at the step's end); the
+    mechanics sees the force B (A_1 P_1 - A_2 P_2) at P + theta dP, which adds theta^2 h^2 B^2
+    sum_k A_k^2 beta / V_k / (1 - h g_P) to the diagonal of the velocity system. theta =
+    PRESSURE_COUPLING_THETA. The valve areas are taken at the spool's end-of-step position, the
+    pump flow at its end-of-step value. A cavitating chamber (void > 0) gets no increment: it
+    stays at the vapour pressure while its void takes the net inflow (``_cavitation``).
+    Per-chamber factors go to w.hc for ``hydraulic_update``; flows and pressures for the
+    outputs to ``out``.
     """
     k = hyd[H_K]
     pe = hyd[H_PE]
@@ -631,9 +636,9 @@ def hydraulic_event(hyd, x, w, dt):
 
 
 @njit
-def hydraulic_implicit(w, dt):
-    """Add the eliminated pressure increments to the velocity system: dt (B F_{n+1}) holds
-    dt^2 B^2 sum_k A_k^2 beta / V_k / (1 - dt g_P) dv on the diagonal (see hydraulic_forces)."""
+def hydraulic_implicit(w, h):
+    """Add the eliminated pressure increments to the velocity system: h (B F_{n+1}) holds
+    h^2 B^2 sum_k A_k^2 beta / V_k / (1 - h g_P) dv on the diagonal (see hydraulic_forces)."""
     for j in range(4):
         vj = _VIDX[j]
         w.A[vj, vj] += w.hc[2 * j, 3]
