@@ -10,6 +10,7 @@ import pytest
 
 import crane_env  # noqa: F401  (registers the ids)
 from crane_env.envs import ENV_IDS, CraneEnv, RewardWeights, Scenario, ScenarioRanges
+from crane_env.physics import Simulator
 
 DEG = math.pi / 180
 
@@ -255,3 +256,27 @@ def test_bench_env_runs_and_prints_its_figures():
     for env_id in ENV_IDS:
         assert re.search(rf"^env layer overhead \(%\) \({env_id}\): -?[0-9.]+$", r.stdout, re.M), r.stdout
         assert re.search(rf"^env steps per second \({env_id}\): [0-9.]+$", r.stdout, re.M)
+
+
+def test_lift_targets_are_reachable_and_within_the_load_chart():
+    """CraneLift-v0 draws its target as the hook of a pose (Scenario.target_pose): that pose puts
+    the hook at the target, the target lies in the radius and height ranges, and the payload is
+    at most load_fraction of the static tipping payload at the start and the target pose."""
+    env = gym.make("CraneLift-v0")
+    u = env.unwrapped
+    r = u.ranges
+    for seed in range(6):
+        env.reset(seed=seed)
+        sc = u.scenario
+        sw, el, tel, rope = sc.target_pose
+        assert tel > 0.0, sc
+        probe = Simulator()
+        probe.reset(swing=sw, elevation=el, telescope=tel, rope=rope, payload=0.0, settle=False)
+        np.testing.assert_allclose(probe.work.p[7], sc.target, atol=1e-9)
+        radius = float(np.hypot(sc.target[0], sc.target[1]))
+        assert r.target_radius[0] <= radius <= r.target_radius[1]
+        assert r.target_height[0] <= sc.target[2] <= r.target_height[1]
+        for pose in ((sc.swing, sc.elevation, sc.telescope, sc.rope), sc.target_pose):
+            limit = probe.static_payload_limit(*pose)
+            assert sc.payload <= r.load_fraction[1] * limit + 1e-6, (seed, sc.payload, limit)
+    env.close()

@@ -248,16 +248,23 @@ class CraneEnv(gym.Env):
         """Draw one episode's scenario from ``self.ranges`` with ``self.np_random``."""
         r, rng = self.ranges, self.np_random
         self.sim.set_model(self.base_model)  # draws must not depend on the previous episode
+        lift = self.task == "lift"
+        target = (0.0, 0.0, 0.0)
+        target_pose = (0.0, 0.0, 0.0, 0.0)
         for _ in range(50):
             swing = uniform(rng, r.swing)
             elev = math.radians(uniform(rng, r.elevation_deg))
             tel = uniform(rng, r.telescope)
             rope = uniform(rng, r.rope)
             limit = self.sim.static_payload_limit(swing, elev, tel, rope)
+            if lift:
+                # the target: the hook of a reachable pose; the payload a share of the smallest
+                # static tipping payload over the start, the target and the slew between them
+                limit, target, target_pose = self._lift_target(rng, swing, elev, tel, rope, limit)
             payload = min(r.max_payload, uniform(rng, r.load_fraction) * limit)
             # the hook must hang above the ground
             tip_h = 2.85 + tel * math.sin(elev)
-            if tip_h - rope > 1.0 and payload > 100.0:
+            if tip_h - rope > 1.0 and payload > 100.0 and (not lift or math.isfinite(target[2])):
                 break
         levels = list(r.friction)
         level = levels[int(rng.integers(len(levels)))]
@@ -273,14 +280,8 @@ class CraneEnv(gym.Env):
         depth = uniform(rng, r.failure_depth)
         scale = uniform(rng, r.failure_scale)
         shape = uniform(rng, r.failure_shape)
-        target = (0.0, 0.0, 0.0)
         volts = (0.0, 0.0, 0.0, 0.0)
-        if self.task == "lift":
-            s2 = swing + uniform(rng, r.target_swing)
-            rad = uniform(rng, r.target_radius)
-            h = uniform(rng, r.target_height)
-            target = self._target_world(s2, rad, h)
-        elif rng.random() < r.moving_probability:
+        if not lift and rng.random() < r.moving_probability:
             v = uniform(rng, r.moving_voltage)
             kind = int(rng.integers(3))
             # slewing, lowering the boom, or paying the rope out (the load going down)
@@ -304,17 +305,43 @@ class CraneEnv(gym.Env):
             failure_scale=scale,
             failure_shape=shape,
             target=target,
+            target_pose=target_pose,
             initial_voltages=volts,
         )
         if fail == -2:
             sc = replace(sc, failure_support=self._loaded_outrigger(sc))
         return sc
 
-    def _target_world(self, swing: float, radius: float, height: float) -> tuple[float, float, float]:
-        # the swing axis passes through A (world origin in x, y); the boom at q7 = swing points
-        # along R_06 Rz(swing) (-x): with the upright base R_06 = Rz(pi/2)
-        ang = math.pi / 2 + swing + math.pi
-        return (radius * math.cos(ang), radius * math.sin(ang), height)
+    #: slew angles (start and end included) at which a Lift path's static limit is checked
+    LIFT_PATH_POINTS = 5
+
+    def _lift_target(self, rng, swing, elev, tel, rope, limit_start):
+        """A Lift target drawn as the hook position of a pose: slew by ``target_swing``, the
+        boom's elevation and telescope and the rope from the start ranges; kept when its radius
+        and height lie in ``target_radius`` and ``target_height`` (up to 50 draws). Returns
+        (the smallest static tipping payload over the start pose, the target pose and both
+        booms slewed along the path, kg; the target, world m, z = nan when no draw fits; the
+        target pose: swing, elevation rad, telescope, rope m)."""
+        r = self.ranges
+        for _ in range(50):
+            s2 = swing + uniform(rng, r.target_swing)
+            e2 = math.radians(uniform(rng, r.elevation_deg))
+            t2 = uniform(rng, r.telescope)
+            r2 = uniform(rng, r.rope)
+            self.sim.reset(swing=s2, elevation=e2, telescope=t2, rope=r2, payload=0.0, settle=False)
+            hook = self.sim.work.p[7].copy()
+            radius = math.hypot(hook[0], hook[1])
+            if not (r.target_radius[0] <= radius <= r.target_radius[1]):
+                continue
+            if not (r.target_height[0] <= hook[2] <= r.target_height[1]):
+                continue
+            lim = limit_start
+            for k in range(self.LIFT_PATH_POINTS):
+                sk = swing + (s2 - swing) * k / (self.LIFT_PATH_POINTS - 1)
+                lim = min(lim, self.sim.static_payload_limit(sk, e2, t2, r2))
+                lim = min(lim, self.sim.static_payload_limit(sk, elev, tel, rope))
+            return lim, (float(hook[0]), float(hook[1]), float(hook[2])), (s2, e2, t2, r2)
+        return limit_start, (0.0, 0.0, math.nan), (0.0, 0.0, 0.0, 0.0)
 
     def _loaded_outrigger(self, sc: Scenario) -> int:
         """The outrigger carrying the most load in the scenario's start pose (its failure is

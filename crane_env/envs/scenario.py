@@ -48,7 +48,10 @@ class ScenarioRanges:
     failure_shape: tuple[float, float] = (1.5, 3.0)
     friction: tuple[str, ...] = ("high", "medium", "low")
     slope_deg: tuple[float, float] = (0.0, 2.0)
-    # Lift targets: slew change, radius (m), hook height above ground (m)
+    # Lift targets: the hook of a pose slewed by target_swing from the start, its elevation,
+    # telescope and rope drawn from the ranges above, kept when its radius (m) and hook height
+    # above the ground (m) lie in these; load_fraction then applies to the smallest static
+    # tipping payload over the start, the target and the slew between them (a feasible lift)
     target_swing: tuple[float, float] = (-math.pi / 2, math.pi / 2)
     target_radius: tuple[float, float] = (5.0, 14.0)
     target_height: tuple[float, float] = (2.0, 10.0)
@@ -103,6 +106,8 @@ class Scenario:
     failure_scale: float = 0.4
     failure_shape: float = 2.0
     target: tuple[float, float, float] = (0.0, 0.0, 0.0)  # Lift: world x, y, z of the hook target, m
+    # Lift: the pose whose hook position is the target: swing, elevation (rad), telescope, rope (m)
+    target_pose: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     initial_voltages: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # V, held until acted
 
     def __post_init__(self):
