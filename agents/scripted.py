@@ -213,8 +213,13 @@ class LiftOperator(ScriptedOperator):
     bands (``deadbands``). Sway: the horizontal error is taken at the boom tip (the hook's error
     corrected by rope sin(sway), ``sway_signs`` from the env's sway convention), so the loop does
     not chase the swinging load; ``sway_gain`` > 0 adds a tip-under-the-load anti-sway term near
-    the target (off by default: untuned, it excited the sway in trials). Best effort: 30-40 %
-    success on held-out CraneLift-v0 scenarios (seeds 10000-10009).
+    the target (off by default: untuned, it excited the sway in trials). Best effort, and poor:
+    on 60 held-out CraneLift-v0 scenarios (``python evaluate.py --env CraneLift-v0 --episodes
+    60``, seeds 20000-20059) 1.7 % success and 23 % overturns alone, 3.3 % and 5 % behind the
+    load-moment limiter. Its failure modes, seen in traces: luffing down while paying out sets
+    the load on the ground, after which the rope's angle (no longer a sway) drives the radial
+    loop; the load's sway from full-speed slewing is not damped. A phased plan (hoist to a
+    transfer height, slew with anti-sway, luff and telescope, lower) is what it lacks.
     """
 
     #: full-valve joint speeds of the reference crane, rad/s, rad/s, m/s, m/s
