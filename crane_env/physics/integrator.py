@@ -33,7 +33,10 @@ iteration, at most ``MAX_ACTIVE_SET_PASSES`` solves). Such a step, and the
 ``EVENT_TAIL_STEPS`` after it while the contact transient (time scale about 2 ms) decays, is
 split into ``EVENT_SUBSTEPS`` backward-Euler substeps (monotone where the force has a kink).
 Events are rare, so this costs little on average and brings support forces at touchdowns
-within 2 % of a Radau reference.
+within 2 % of a Radau reference. Hydraulic events -- a port relief opening or closing, a
+cavitation void opening or filling within the step (``hydraulic_event``) -- split the step
+into ``HYD_EVENT_SUBSTEPS`` BDF2 substeps (the make-up valves' opening is no event: their
+laminar orifice law is linear through it).
 
 The default physics step is ``CraneModel.dt`` = 5 ms; its accuracy against a Radau reference
 (rtol 1e-9) is tested in tests/test_integrator.py and tests/test_hydraulics_accuracy.py.
