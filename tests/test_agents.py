@@ -173,27 +173,32 @@ def test_no_action_keeps_the_levers_so_a_moving_crane_keeps_moving(recover):
     assert a[0] == pytest.approx(0.6, abs=0.01) and obs[st["swing_rate"]] > 0.1
 
 
-def test_bundled_policy_loads_and_its_evaluation_is_deterministic(recover):
-    """agents/pretrained/CraneRecover-v0 (PPO + VecNormalize): loads through make_policy, and a
-    fixed scenario gives the same actions and return twice."""
+@pytest.mark.parametrize("env_id", ["CraneRecover-v0", "CraneLift-v0"])
+def test_bundled_policy_loads_and_its_evaluation_is_deterministic(env_id):
+    """agents/pretrained/<env> (PPO + VecNormalize), one per env: loads through make_policy, is
+    among evaluate.py's defaults, and a fixed scenario gives the same actions and return twice."""
     import os
+
+    import gymnasium as gym
 
     from agents.evaluation import PRETRAINED_DIR, default_policies
     from agents.policies import make_policy
 
-    path = os.path.join(PRETRAINED_DIR, "CraneRecover-v0", "model.zip")
-    assert os.path.exists(path) and path in default_policies("CraneRecover-v0")
+    path = os.path.join(PRETRAINED_DIR, env_id, "model.zip")
+    assert os.path.exists(path) and path in default_policies(env_id)
+    env = gym.make(env_id)
     runs = []
     for _ in range(2):
-        pol = make_policy(path, recover)
-        obs, _ = recover.reset(options={"scenario": _recover_scenario()})
+        pol = make_policy(path, env)
+        obs, _ = env.reset(seed=20000)
         acts, ret = [], 0.0
         for _ in range(60):
             a, _ = pol.predict(obs, deterministic=True)
-            obs, r, term, trunc, _ = recover.step(a)
+            obs, r, term, trunc, _ = env.step(a)
             acts.append(a)
             ret += r
             if term or trunc:
                 break
         runs.append((np.array(acts), ret))
+    env.close()
     assert np.array_equal(runs[0][0], runs[1][0]) and runs[0][1] == runs[1][1]
