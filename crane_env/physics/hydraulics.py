@@ -605,28 +605,31 @@ def _regime(hyd, P, void):
 
 
 @njit
+def _end_pressure(w, k, P, sA, B, dv):
+    """Chamber k's end-of-step pressure (Pa) from its start value P and the factors of
+    ``hydraulic_forces``: P + c (g + theta beta/V sA B dv), sA = -A_1 (chamber 1) or +A_2
+    (chamber 2), B the lever, dv the actuator joint's velocity increment."""
+    return P + w.hc[k, 0] * (w.hc[k, 1] + PRESSURE_COUPLING_THETA * w.hc[k, 2] * sA * B * dv)
+
+
+@njit
 def hydraulic_event(hyd, x, w, dt):
     """After a velocity solve (w.dv) at the predicted state x: True when a chamber's predicted
     end-of-step pressure puts it in another regime (``_regime``: a relief or make-up valve
     opening or closing, a void opening or filling) than at the step's start, a kink in the flow
     law within the step (``step`` then splits it into substeps)."""
-    th = PRESSURE_COUPLING_THETA
     for j in range(4):
         vj = _VIDX[j]
         o = H_ACT + 6 * j
-        A1, A2 = hyd[o], hyd[o + 1]
         _, B = actuator_kinematics(hyd, x, j)
         dv = w.dv[vj]
         for s in range(2):
             k = 2 * j + s
-            c, g, bv = w.hc[k, 0], w.hc[k, 1], w.hc[k, 2]
-            if s == 0:
-                p_new = x[IPCH + k] + c * (g - th * bv * A1 * B * dv)
-            else:
-                p_new = x[IPCH + k] + c * (g + th * bv * A2 * B * dv)
+            sA = -hyd[o] if s == 0 else hyd[o + 1]
+            p_new = _end_pressure(w, k, x[IPCH + k], sA, B, dv)
             void = x[IVV + k]
             if void > 0.0:  # a void stays open unless its inflow fills it within the step
-                inflow = w.hc[k, 4] + (-A1 if s == 0 else A2) * B * (w.vel[vj] + dv)
+                inflow = w.hc[k, 4] + sA * B * (w.vel[vj] + dv)
                 if void - inflow * dt > 0.0:
                     continue
                 return True
@@ -717,13 +720,10 @@ def hydraulic_update(hyd, x, xp, drive, w, dt):
         A1, A2 = hyd[o], hyd[o + 1]
         _, B = actuator_kinematics(hyd, xp, j)
         dv = w.dv[vj]
-        c1, g1, bv1 = w.hc[2 * j, 0], w.hc[2 * j, 1], w.hc[2 * j, 2]
-        c2, g2, bv2 = w.hc[2 * j + 1, 0], w.hc[2 * j + 1, 1], w.hc[2 * j + 1, 2]
-        th = PRESSURE_COUPLING_THETA
-        p1 = xp[IPCH + 2 * j] + c1 * (g1 - th * bv1 * A1 * B * dv)
-        p2 = xp[IPCH + 1 + 2 * j] + c2 * (g2 + th * bv2 * A2 * B * dv)
+        p1 = _end_pressure(w, 2 * j, xp[IPCH + 2 * j], -A1, B, dv)
+        p2 = _end_pressure(w, 2 * j + 1, xp[IPCH + 1 + 2 * j], A2, B, dv)
         # cavitation (complementarity P >= p_v, void >= 0): a cavitating chamber's void takes
-        # the net inflow of the step; oil beyond it compresses; a pressure below p_v opens a void
+        # the net inflow of the step; a pressure below p_v opens a void (``_cavitation``)
         xd = B * (xp[IV + vj] + dv) if vj < 13 else B * (xp[ILDD] + dv)
         p1 = _cavitation(hyd, x, 2 * j, p1, w.hc[2 * j, 4] - A1 * xd, w.hc[2 * j, 5], dt)
         p2 = _cavitation(hyd, x, 2 * j + 1, p2, w.hc[2 * j + 1, 4] + A2 * xd, w.hc[2 * j + 1, 5], dt)
