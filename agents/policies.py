@@ -60,7 +60,12 @@ def load_sb3(path: str, env: Any, device: str = "cpu") -> SB3Policy:
             errors.append(f"{name}: {type(e).__name__}: {e}")
     if model is None:
         raise ValueError(f"{path!r} is not a PPO, SAC or TD3 model: " + "; ".join(errors))
+    residual = _residual_config(path, env)
     obs_space, act_space = env.observation_space, env.action_space
+    if residual is not None:
+        from agents.residual import _augmented_space
+
+        obs_space = _augmented_space(env)
     if model.observation_space.shape != obs_space.shape or model.action_space.shape != act_space.shape:
         env_id = getattr(getattr(env, "spec", None), "id", type(env).__name__)
         raise ValueError(
@@ -77,7 +82,31 @@ def load_sb3(path: str, env: Any, device: str = "cpu") -> SB3Policy:
             vn = pickle.load(f)
         if getattr(vn, "norm_obs", False):
             obs_rms, clip_obs, eps = vn.obs_rms, vn.clip_obs, vn.epsilon
-    return SB3Policy(model, obs_rms, clip_obs, eps, path)
+    policy = SB3Policy(model, obs_rms, clip_obs, eps, path)
+    if residual is not None:
+        from agents.residual import ResidualPolicy
+
+        return ResidualPolicy(policy, env, residual["base"], residual["scale"])
+    return policy
+
+
+def _residual_config(path: str, env: Any) -> dict | None:
+    """The ``residual`` entry of the run's ``config.yml`` (next to the model, or one folder up
+    for checkpoints), validated; None for a plain model."""
+    import yaml
+
+    from agents.residual import check_residual
+
+    here = os.path.dirname(os.path.abspath(path))
+    for folder in (here, os.path.dirname(here)):
+        cfg = os.path.join(folder, "config.yml")
+        if os.path.isfile(cfg):
+            with open(cfg) as f:
+                table = yaml.safe_load(f) or {}
+            env_id = getattr(getattr(env, "spec", None), "id", None)
+            hp = table.get(env_id) if env_id in table else next(iter(table.values()), {})
+            return check_residual((hp or {}).get("residual"))
+    return None
 
 
 def make_policy(name_or_path: str, env: Any, **kw):
@@ -85,7 +114,8 @@ def make_policy(name_or_path: str, env: Any, **kw):
 
     Names: ``no-action``, ``stop``, ``raise-boom``, ``drop-load``, ``retract-raise`` (tilt
     responses, :mod:`agents.scripted`), ``lift`` and ``lift-limited`` (LiftOperator, alone or in
-    a LoadMomentLimiter); anything ending in ``.zip`` or naming a file is an SB3 model.
+    a LoadMomentLimiter); anything ending in ``.zip`` or naming a file is an SB3 model (a
+    residual one, :mod:`agents.residual`, when its run's ``config.yml`` says so).
     """
     name = str(name_or_path)
     if name in SCRIPTED:

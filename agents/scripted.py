@@ -200,26 +200,46 @@ class DropLoadOnTilt(TiltResponse):
 
 
 class LiftOperator(ScriptedOperator):
-    """Closed-loop lift for CraneLift-v0: swing, luff, telescope and winch to the target.
+    """Phased closed-loop lift for CraneLift-v0: hoist, transfer with anti-sway, lower.
 
-    Reads target minus hook (world x, y, z), the swing angle, boom elevation, telescope and the
-    rope sway. The horizontal error is split along the boom's radial and tangential directions
-    (the boom at swing q7 points along world angle q7 - pi/2 plus the base yaw); the tangential
-    error over the hook radius (``telescope cos(elevation) + boom_foot_offset``) is the swing
-    error, and the radial error goes to luffing (fast: dR/d(elevation) = -telescope sin(el)) and
-    the telescope; the height error to the winch. Each joint runs a P law on its error with rate
-    damping, the gains set by the full-valve joint speeds (measured on the reference crane:
-    swing 0.52 rad/s, boom 0.077 rad/s, telescope 0.22 m/s, winch 0.67 m/s) and the valves' dead
-    bands (``deadbands``). Sway: the horizontal error is taken at the boom tip (the hook's error
-    corrected by rope sin(sway), ``sway_signs`` from the env's sway convention), so the loop does
-    not chase the swinging load; ``sway_gain`` > 0 adds a tip-under-the-load anti-sway term near
-    the target (off by default: untuned, it excited the sway in trials). Best effort, and poor:
-    on 60 held-out CraneLift-v0 scenarios (``python evaluate.py --env CraneLift-v0 --episodes
-    60``, seeds 20000-20059) 1.7 % success and 23 % overturns alone, 3.3 % and 5 % behind the
-    load-moment limiter. Its failure modes, seen in traces: luffing down while paying out sets
-    the load on the ground, after which the rope's angle (no longer a sway) drives the radial
-    loop; the load's sway from full-speed slewing is not damped. A phased plan (hoist to a
-    transfer height, slew with anti-sway, luff and telescope, lower) is what it lacks.
+    Reads target minus hook (world x, y, z), the swing angle and rate, boom elevation and rate,
+    telescope and rate, rope length and the rope sway, nothing else. The load's offset from the
+    boom tip is ``rope sin(sway)`` in (radial, +out) and out of (tangential, +counter-clockwise)
+    the luffing plane (the env's sway convention), so the tip's horizontal error is the hook's
+    plus that offset, split along the boom's radial and tangential directions (the boom at
+    swing q7 points along world angle q7 - pi/2 plus the base yaw).
+
+    Phases (per batch row, in the episode memory; ``phases`` holds the last call's):
+
+    0. **hoist** to the transfer height, ``max(start, target) + clearance`` (heights of the
+       hook), the boom holding, so the load leaves the ground's vicinity before it travels.
+       Ends at that height, at the rope's end, or when the hoist stalls (3 s without 5 cm of
+       rise: a limiter blocking it). The winch aims at the transfer height until phase 2; where
+       the boom pose lowers the tip faster than the winch makes up, the hook sinks, but not
+       below the target's height in the trials (the tip's goal is ``rope_goal`` above it).
+    1. **transfer**: slew on a tip-speed profile ``min(tip_speed, sqrt(2 tip_accel |e|), |e| /
+       horizon)`` for the tangential error; luff and telescope toward the boom pose that puts
+       the tip above the target with ``rope_goal`` of rope (the start rope clipped to
+       [``min_rope``, ``max_rope``]; inverse kinematics in the luffing plane, the radius first)
+       at ``luff_speed`` and ``telescope_speed`` at most; the winch holds the transfer height
+       against the tip's rise and fall (feed-forward of the commanded luffing and telescope
+       rates; the measured ones carry the oil columns' ringing).
+    2. **lower** to the target once the tip is within ``arrive_tol`` horizontally (back to 1 if
+       the error grows past twice that).
+
+    Anti-sway in every phase: the tip's velocity command gets ``k (hook - tip)``, k = 2 zeta
+    omega, omega = sqrt(g / rope) the pendulum's frequency, zeta = ``sway_damping``, k at most
+    ``max_sway_gain`` (the slow luffing cannot follow a short pendulum; radially only
+    ``radial_sway_share`` of it): the tip follows the load, which damps the pendulum (x'' =
+    -omega^2 x - k x' for the load's offset x from the tip). Each joint takes its velocity
+    command over its full-valve speed (measured on the reference crane: swing 0.52 rad/s, boom
+    0.077 rad/s, telescope 0.22 m/s, winch 0.67 m/s) with rate feedback, mapped past the
+    open-centre valve's dead band (``deadbands``, measured).
+
+    Measured (``python evaluate.py --env CraneLift-v0 --episodes 60``, seeds 20000-20059; tuned
+    on other seeds): see the README of ``agents/pretrained/CraneLift-v0``. Overturns come from
+    ground failures, to which it does not respond (the tilt responses and the load-moment
+    limiter are the safety layers).
     """
 
     #: full-valve joint speeds of the reference crane, rad/s, rad/s, m/s, m/s
@@ -227,60 +247,143 @@ class LiftOperator(ScriptedOperator):
     #: valve commands below which the joint does not move (open-center overlap), measured
     deadbands = (0.45, 0.5, 0.2, 0.45)
     boom_foot_offset = 1.65  # m, hook radius minus telescope cos(elevation), reference crane
+    telescope_range = (9.5, 19.0)  # m, the reference crane's telescope stroke
+    elevation_range = (math.radians(5.0), math.radians(75.0))  # rad, kept inside the end stops
 
     def __init__(
         self,
         env_or_structure: Any,
         scales: Any = None,
         horizon: float = 2.0,
-        sway_gain: float = 0.0,
-        sway_signs=(-1.0, 1.0),
+        tip_speed: float = 1.2,
+        tip_accel: float = 0.25,
+        luff_speed: float = 0.06,
+        telescope_speed: float = 0.2,
+        sway_damping: float = 0.7,
+        max_sway_gain: float = 1.0,
+        radial_sway_share: float = 0.5,
+        clearance: float = 0.5,
+        arrive_tol: float = 0.25,
+        min_rope: float = 2.5,
+        max_rope: float = 6.0,
         **kw,
     ):
         super().__init__(env_or_structure, scales, **kw)
         for n in ("target_dx", "target_dy", "target_dz"):
             if not self.obs.has(n):
                 raise ValueError("LiftOperator needs the Lift observation (target_dx, dy, dz): use CraneLift-v0")
-        if not horizon > 0:
-            raise ValueError(f"horizon must be > 0 s, got {horizon!r}")
-        self.horizon = float(horizon)
-        self.sway_gain = float(sway_gain)
-        self.sway_signs = sway_signs
+        positive = dict(
+            horizon=horizon,
+            tip_speed=tip_speed,
+            tip_accel=tip_accel,
+            luff_speed=luff_speed,
+            telescope_speed=telescope_speed,
+            arrive_tol=arrive_tol,
+            min_rope=min_rope,
+        )
+        nonnegative = dict(sway_damping=sway_damping, max_sway_gain=max_sway_gain, clearance=clearance)
+        for name, v in positive.items():
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+        for name, v in nonnegative.items():
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
+        if not 0.0 <= radial_sway_share <= 1.0:
+            raise ValueError(f"radial_sway_share must be in [0, 1], got {radial_sway_share!r}")
+        if not (math.isfinite(max_rope) and max_rope >= min_rope):
+            raise ValueError(f"max_rope must be finite and >= min_rope, got {max_rope!r}")
+        params = {**positive, **nonnegative, "radial_sway_share": radial_sway_share, "max_rope": max_rope}
+        for name, v in params.items():
+            setattr(self, name, float(v))
+        self.phases: list[int] = []
+
+    def _boom_goal(self, el: float, tel: float, d_radius: float, d_height: float) -> tuple[float, float]:
+        """(elevation rad, telescope m) that move the boom tip by d_radius outward and d_height
+        up in the luffing plane (about the boom foot), within the telescope's stroke and
+        ``elevation_range``; the radius has priority (the winch makes up the height)."""
+        rf = tel * math.cos(el) + d_radius
+        zf = tel * math.sin(el) + d_height
+        lo, hi = self.telescope_range
+        tel_g = min(max(math.hypot(rf, zf), lo), hi)
+        if abs(rf) <= tel_g:
+            el_g = math.acos(max(rf, 0.0) / tel_g) if zf >= 0 else -math.acos(max(rf, 0.0) / tel_g)
+        else:
+            el_g = math.atan2(zf, rf)
+        el_lo, el_hi = self.elevation_range
+        return min(max(el_g, el_lo), el_hi), tel_g
+
+    def _profile(self, e: float, cap: float) -> float:
+        """Tip speed toward an error e (m): capped, decelerating at tip_accel, linear near 0."""
+        v = min(cap, math.sqrt(2.0 * self.tip_accel * abs(e)), abs(e) / self.horizon)
+        return math.copysign(v, e)
 
     def _act(self, obs, memory):
         r = self.obs
         dx, dy, dz = r(obs, "target_dx"), r(obs, "target_dy"), r(obs, "target_dz")
-        swing = np.arctan2(r(obs, "swing_sin"), r(obs, "swing_cos"))
-        ang = swing - 0.5 * math.pi + r(obs, "base_yaw")
-        er = dx * np.cos(ang) + dy * np.sin(ang)  # radial error, m (+: farther out)
-        et = -dx * np.sin(ang) + dy * np.cos(ang)  # tangential error, m (+: counter-clockwise)
-        rope0 = np.maximum(r(obs, "rope_length"), 0.5)
-        er = er + self.sway_signs[0] * rope0 * np.sin(r(obs, "sway_in_plane"))
-        et = et + self.sway_signs[1] * rope0 * np.sin(r(obs, "sway_out_of_plane"))
-        el = r(obs, "boom_elevation")
-        tel = r(obs, "telescope")
-        radius = np.maximum(tel * np.cos(el) + self.boom_foot_offset, 1.0)
-        phi = np.arctan2(et, radius + er)  # swing error, rad
-        T = self.horizon
-        vs, vb, vt, vw = self.speeds
-        near = np.clip(1.0 - np.hypot(dx, dy) / 3.0, 0.0, 1.0)  # 1 at the target, 0 beyond 3 m
-        sway_in, sway_out = r(obs, "sway_in_plane"), r(obs, "sway_out_of_plane")
-        rate_in, rate_out = r(obs, "sway_in_plane_rate"), r(obs, "sway_out_of_plane_rate")
+        ang = np.arctan2(r(obs, "swing_sin"), r(obs, "swing_cos")) - 0.5 * math.pi + r(obs, "base_yaw")
+        c, s = np.cos(ang), np.sin(ang)
         rope = np.maximum(r(obs, "rope_length"), 0.5)
-        # swing: P on the angle with rate damping; anti-sway moves the tip under the load
-        w_cmd = phi / T + self.sway_gain * near * (sway_out + 0.3 * rate_out) * np.sqrt(9.81 / rope) * rope / radius
-        u_swing = (w_cmd - 0.3 * (r(obs, "swing_rate") - w_cmd)) / vs
-        # radial: luff (fast) and telescope share the error; boom up shrinks the radius
-        v_rad = er / T + self.sway_gain * near * (sway_in + 0.3 * rate_in) * np.sqrt(9.81 * rope)
-        s = np.maximum(tel * np.sin(el), 1.0)
-        u_boom = -(0.7 * v_rad / s) / vb
-        u_tel = (0.3 * v_rad / np.maximum(np.cos(el), 0.2)) / vt
-        # height: the winch (+: rope in, load up), feed-forward of the luffing's tip rise
-        tip_rise = tel * np.cos(el) * u_boom * vb
-        u_winch = (dz / T - tip_rise) / vw
+        off_r = rope * np.sin(r(obs, "sway_in_plane"))  # hook minus tip, m (radial, tangential)
+        off_t = rope * np.sin(r(obs, "sway_out_of_plane"))
+        er = dx * c + dy * s + off_r  # the tip's error, m (radial +out, tangential +ccw)
+        et = -dx * s + dy * c + off_t
+        el, tel = r(obs, "boom_elevation"), r(obs, "telescope")
+        el_rate, tel_rate = r(obs, "boom_rate"), r(obs, "telescope_rate")
+        radius = np.maximum(tel * np.cos(el) + self.boom_foot_offset, 1.0)
+        # anti-sway gain 2 zeta omega, capped where the actuators cannot follow a short pendulum
+        k_sway = np.minimum(2.0 * self.sway_damping * np.sqrt(9.81 / rope), self.max_sway_gain)
+        vs, vb, vt, vw = self.speeds
         a = self._zeros(obs.shape[0])
-        for j, u in enumerate((u_swing, u_boom, u_tel, u_winch)):
-            a[:, j] = self._valve(u, self.deadbands[j])
+        self.phases = []
+        for i, m in enumerate(memory):
+            if "phase" not in m:
+                # heights relative to the hook's start: the target is dz0 above it
+                m["dz0"] = dz[i]
+                m["z_transfer"] = max(0.0, dz[i]) + self.clearance
+                m["phase"] = 0
+                m["rope_goal"] = min(max(rope[i], self.min_rope), self.max_rope)
+            dz_tr = m["z_transfer"] - (m["dz0"] - dz[i])  # the hook is dz0 - dz above its start
+            e_h = math.hypot(er[i], et[i])
+            if m["phase"] == 0:
+                # the hoist is done, at the rope's end, or stalled (3 s without 5 cm of rise:
+                # a load-moment limiter blocks it); the winch keeps its height goal
+                h = m["dz0"] - dz[i]
+                if h > m.get("best", -math.inf) + 0.05:
+                    m["best"], m["stall"] = h, 0
+                m["stall"] = m.get("stall", 0) + 1
+                if dz_tr < 0.2 or rope[i] < 1.2 or m["stall"] > 30:
+                    m["phase"] = 1
+            if m["phase"] == 1 and e_h < self.arrive_tol:
+                m["phase"] = 2
+            elif m["phase"] == 2 and e_h > 2.0 * self.arrive_tol:
+                m["phase"] = 1
+            phase = m["phase"]
+            vt_ref = self._profile(et[i], self.tip_speed) if phase >= 1 else 0.0
+            v_tan = vt_ref + k_sway[i] * off_t[i]
+            # swing: tangential tip speed over the tip radius, rate feedback
+            w_cmd = v_tan / radius[i]
+            u_swing = (w_cmd - 0.3 * (r(obs[i : i + 1], "swing_rate")[0] - w_cmd)) / vs
+            # radial and tip height: the boom pose (elevation, telescope) that puts the tip
+            # above the target with rope_goal of rope (inverse kinematics in the luffing plane
+            # from the boom foot), reached on speed profiles; radial anti-sway on the luffing
+            if phase >= 1:
+                el_g, tel_g = self._boom_goal(el[i], tel[i], er[i], dz[i] - rope[i] + m["rope_goal"])
+            else:
+                el_g, tel_g = el[i], tel[i]
+            sb = max(tel[i] * math.sin(el[i]), 1.0)
+            el_cmd = math.copysign(min(self.luff_speed, abs(el_g - el[i]) / self.horizon), el_g - el[i])
+            el_cmd -= self.radial_sway_share * k_sway[i] * off_r[i] / sb
+            u_boom = (el_cmd + 0.3 * (el_cmd - el_rate[i])) / vb if el_cmd != 0.0 else 0.0
+            tel_cmd = math.copysign(min(self.telescope_speed, abs(tel_g - tel[i]) / self.horizon), tel_g - tel[i])
+            u_tel = (tel_cmd + 0.3 * (tel_cmd - tel_rate[i])) / vt if tel_cmd != 0.0 else 0.0
+            # height: the winch (+: rope in, hook up) against the tip's measured rise
+            z_err = dz_tr if phase <= 1 else dz[i]
+            vz = math.copysign(min(0.6, abs(z_err) / self.horizon), z_err)
+            tip_rise = tel[i] * math.cos(el[i]) * el_cmd + math.sin(el[i]) * tel_cmd
+            u_winch = (vz - tip_rise) / vw
+            for j, u in enumerate((u_swing, u_boom, u_tel, u_winch)):
+                a[i, j] = self._valve(np.array([u]), self.deadbands[j])[0]
+            self.phases.append(phase)
         return a
 
     @staticmethod

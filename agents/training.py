@@ -30,7 +30,7 @@ EVAL_SEED0 = 10_000
 #: (which starts at EVAL_SEED0), so the best model is not judged on the scenarios that chose it
 TEST_SEED0 = 20_000
 #: keys of a hyperparameter map that are not algorithm constructor arguments
-_NON_ALGO_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "noise_type", "noise_std")
+_NON_ALGO_KEYS = ("n_timesteps", "policy", "n_envs", "normalize", "noise_type", "noise_std", "residual")
 
 
 def check_env_id(env_id: str) -> str:
@@ -87,20 +87,45 @@ def load_hyperparams(algo: str, env_id: str, overrides: list[str] | None = None)
     return hp
 
 
-def make_env(env_id: str, n_envs: int = 1, seed: int = 0, normalize: Any = None, eval_env: bool = False):
+def _wrap(env: gym.Env, fixed: bool = False, residual: dict | None = None) -> gym.Env:
+    """The wrappers of make_env: the fixed scenario set (evaluation), then the residual action."""
+    if fixed:
+        env = FixedScenarioSet(env)
+    if residual is not None:
+        from agents.residual import ResidualAction
+
+        env = ResidualAction(env, **residual)
+    return env
+
+
+def make_env(
+    env_id: str,
+    n_envs: int = 1,
+    seed: int = 0,
+    normalize: Any = None,
+    eval_env: bool = False,
+    residual: Any = None,
+):
     """A VecEnv of ``env_id`` (SubprocVecEnv for n_envs > 1, the id passed as
     ``"crane_env:<id>"`` so forkserver workers register it), VecNormalize on top when
     ``normalize`` is true or a dict of VecNormalize arguments. ``eval_env``: one env on the
-    fixed held-out scenario set, normalisation frozen (training=False, raw rewards)."""
+    fixed held-out scenario set, normalisation frozen (training=False, raw rewards).
+    ``residual`` (``{"base": name, "scale": s}``): every env wrapped in
+    :class:`agents.residual.ResidualAction` over that scripted operator."""
+    import functools
+
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
+    from agents.residual import check_residual
+
     full_id = f"crane_env:{check_env_id(env_id)}"
+    wrap = functools.partial(_wrap, residual=check_residual(residual))
     if eval_env:
-        venv = make_vec_env(full_id, n_envs=1, seed=EVAL_SEED0, wrapper_class=FixedScenarioSet)
+        venv = make_vec_env(full_id, n_envs=1, seed=EVAL_SEED0, wrapper_class=functools.partial(wrap, fixed=True))
     else:
         cls = SubprocVecEnv if n_envs > 1 else DummyVecEnv
-        venv = make_vec_env(full_id, n_envs=n_envs, seed=seed, vec_env_cls=cls)
+        venv = make_vec_env(full_id, n_envs=n_envs, seed=seed, vec_env_cls=cls, wrapper_class=wrap)
     if normalize:
         kw = dict(normalize) if isinstance(normalize, dict) else {}
         if eval_env:
@@ -144,6 +169,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--hyperparams", nargs="+", default=[], metavar="FILE|KEY:VALUE", help="overrides: a .yml file or key:value"
     )
+    p.add_argument(
+        "--residual",
+        default=None,
+        metavar="OPERATOR",
+        help="learn a correction on top of this scripted operator (e.g. lift; agents.residual)",
+    )
+    p.add_argument("--residual-scale", type=float, default=0.5, help="weight of the learned correction")
     p.add_argument("--out", default="runs", help="parent folder of the run folder")
     p.add_argument("--resume", default=None, help="model .zip to continue training (its vecnormalize.pkl too)")
     p.add_argument("--eval-freq", type=int, default=10_000, help="env steps between evaluations (0: none)")
@@ -165,6 +197,13 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     if n_envs < 1 or timesteps < 1:
         raise ValueError("--n-envs and --timesteps must be >= 1")
     hp["n_envs"], hp["n_timesteps"] = n_envs, timesteps
+    if args.residual is not None:
+        hp["residual"] = {"base": args.residual, "scale": args.residual_scale}
+    from agents.residual import check_residual
+
+    residual = check_residual(hp.get("residual"))
+    if residual is not None:
+        hp["residual"] = residual
     if args.resume is not None and not os.path.isfile(args.resume):
         raise FileNotFoundError(f"no model to resume at {args.resume!r}")
     run = _run_dir(args.out, env_id, algo, args.seed)
@@ -176,7 +215,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         f.write(" ".join([os.path.basename(sys.executable), *sys.argv]) + "\n")
 
     normalize = hp.get("normalize", False)
-    env = make_env(env_id, n_envs, args.seed, normalize=normalize)
+    env = make_env(env_id, n_envs, args.seed, normalize=normalize, residual=residual)
     if args.resume is not None:
         stats = os.path.join(os.path.dirname(os.path.abspath(args.resume)), "vecnormalize.pkl")
         if normalize and os.path.isfile(stats):
@@ -190,7 +229,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         model = make_algo(algo, env, hp, args.seed, os.path.join(run, "tb"), args.device)
     callbacks = []
     if args.eval_freq > 0:
-        eval_env = make_env(env_id, normalize=normalize, eval_env=True)
+        eval_env = make_env(env_id, normalize=normalize, eval_env=True, residual=residual)
         callbacks.append(
             EvalCallback(
                 _fixed_set(eval_env, args.eval_episodes),

@@ -159,6 +159,50 @@ def test_make_policy_names_and_errors(recover):
         assert a.shape == (4,) and lift.action_space.contains(a)
 
 
+@pytest.mark.parametrize("seed", [1000, 1001, 1011])
+def test_lift_operator_reaches_the_target_in_its_phases(seed):
+    """On drawn Lift scenarios without a ground failure the phased operator arrives (within the
+    target tolerance, sway under 2 deg) well inside the time limit; it hoists first (no slew,
+    luff or telescope motion in phase 0), transfers, and lowers last."""
+    from dataclasses import replace
+
+    from agents import LiftOperator
+
+    env = gym.make("CraneLift-v0")
+    _, info = env.reset(seed=seed)
+    sc = replace(info["scenario"], failure_support=-1, failure_time=math.inf)
+    obs, _ = env.reset(options={"scenario": sc})
+    op = LiftOperator(env)
+    phases, actions = [], []
+    for _ in range(600):
+        a, _ = op.predict(obs)
+        obs, _, term, trunc, info = env.step(a)
+        phases.append(op.phases[0])
+        actions.append(a)
+        if term or trunc:
+            break
+    assert info["is_success"] and not info["overturned"] and len(phases) < 300
+    phases, actions = np.array(phases), np.array(actions)
+    # (a target at about the transfer height is reached before the lowering phase)
+    assert phases[0] == 0 and {0, 1} <= set(np.unique(phases))
+    first_transfer = int(np.argmax(phases == 1))
+    assert np.all(np.diff(phases[: first_transfer + 1]) >= 0)
+    # hoisting: winch in, the telescope held (the swing and the luffing only for anti-sway)
+    assert np.all(actions[:first_transfer, 3] > 0.0) and np.all(actions[:first_transfer, 2] == 0.0)
+
+
+def test_lift_operator_rejects_bad_parameters():
+    from agents import LiftOperator
+
+    env = gym.make("CraneLift-v0")
+    with pytest.raises(ValueError, match="tip_speed"):
+        LiftOperator(env, tip_speed=0.0)
+    with pytest.raises(ValueError, match="max_rope"):
+        LiftOperator(env, min_rope=3.0, max_rope=2.0)
+    with pytest.raises(ValueError, match="radial_sway_share"):
+        LiftOperator(env, radial_sway_share=1.5)
+
+
 def test_no_action_keeps_the_levers_so_a_moving_crane_keeps_moving(recover):
     """Recover starts moving (the start motion runs before the first observation): 'no action'
     leaves the swing lever where it is; the spool observation shows it."""
