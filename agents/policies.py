@@ -103,6 +103,8 @@ def _residual_config(path: str, env: Any) -> dict | None:
         if os.path.isfile(cfg):
             with open(cfg) as f:
                 table = yaml.safe_load(f) or {}
+            if not isinstance(table, dict) or not all(isinstance(v, dict) for v in table.values()):
+                return None  # not a train.py config
             env_id = getattr(getattr(env, "spec", None), "id", None)
             hp = table.get(env_id) if env_id in table else next(iter(table.values()), {})
             return check_residual((hp or {}).get("residual"))

@@ -60,7 +60,9 @@ class ResidualAction(gym.Wrapper):
     1)`` with ``b`` the base operator's action for the current observation. Observation: the
     env's, then ``b`` (n + n_actions entries). ``info["base_action"]`` and
     ``info["applied_action"]`` report both. The base operator's episode memory is cleared at
-    every reset. A NaN or infinite correction raises ValueError (as the env does).
+    every reset. A NaN or infinite correction raises ValueError (as the env does). With the
+    release action (Recover) the sum applies there too: from a base that keeps the payload
+    (-1), a release (> 0) needs scale > 1.
     """
 
     def __init__(self, env: gym.Env, base: str = "lift", scale: float = 0.5):
