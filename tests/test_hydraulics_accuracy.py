@@ -243,8 +243,8 @@ _OPEN = (
     "open defect (issue 3): the step is second order, but at the default 5 ms step the ringing "
     "after a winch stop is not resolved: the drum (J / r^2 = 1.6 t) on the winch motor's oil "
     "columns (no leakage in the paper's model) rings at about 17 Hz for the whole 1 s hold, and "
-    "BDF2 loses about 7 % of phase per step there (omega dt = 0.53); the load's 4-6 Hz modes "
-    "drift too. Measured 9.3 % of peak pressure, 1.5 mm rope and 3.3 mm swing arc at 5 ms; "
+    "BDF2's phase lags 7 % of the mode's advance per step there (omega dt = 0.53); the load's "
+    "4-6 Hz modes drift too. Measured 9.3 % of peak pressure, 1.5 mm rope and 3.3 mm swing arc at 5 ms; "
     "3.3 % / 0.43 mm at 2.5 ms; 0.84 % / 0.14 mm at 1.25 ms. strict: passing makes this fail"
 )
 
