@@ -236,12 +236,13 @@ class LiftOperator(ScriptedOperator):
     0.077 rad/s, telescope 0.22 m/s, winch 0.67 m/s) with rate feedback, mapped past the
     open-centre valve's dead band (``deadbands``, measured).
 
-    Measured with ``python evaluate.py --env CraneLift-v0 --episodes 60`` (seeds 20000-20059):
-    91.7 % success and 8.3 % overturns alone, 65 % and 6.7 % behind the load-moment limiter
-    (which blocks hoisting, luffing down and slewing while the dynamic margin dips). It was
-    developed on seeds 20000-20039 and 30000-30059; on seeds it never saw (``--seed0 40000``)
-    91.7 % / 8.3 % alone, 66.7 % / 5.0 % limited. Its overturns come from ground failures, to
-    which it does not respond (the tilt responses and the limiter are the safety layers).
+    Measured with ``python evaluate.py --env CraneLift-v0`` (200 scenarios, seeds
+    20000-20199): 91.5 % success and 7.0 % overturns alone, 58.5 % and 6.5 % behind the
+    load-moment limiter (which blocks hoisting, luffing down and slewing while the dynamic
+    margin dips). It was developed on seeds 20000-20039 and 30000-30059; on seeds 40000-40199,
+    which it never saw, 85.0 % / 13.5 % alone and 63.5 % / 6.5 % limited. Its overturns mostly
+    follow ground failures (12 of 14 on seeds 20000-20199), to which it does not respond (the
+    tilt responses and the limiter are the safety layers).
     """
 
     #: full-valve joint speeds of the reference crane, rad/s, rad/s, m/s, m/s

@@ -1,5 +1,5 @@
 CraneLift-v0:
-  n_timesteps: 3000000
+  n_timesteps: 2000000
   policy: MlpPolicy
   n_envs: 2
   normalize:
@@ -18,3 +18,6 @@ CraneLift-v0:
     - 256
     - 256
     log_std_init: -1.0
+  residual:
+    base: lift
+    scale: 0.5
