@@ -86,7 +86,7 @@ def load_sb3(path: str, env: Any, device: str = "cpu") -> SB3Policy:
     if residual is not None:
         from agents.residual import ResidualPolicy
 
-        return ResidualPolicy(policy, env, residual["base"], residual["scale"])
+        return ResidualPolicy(policy, env, **residual)
     return policy
 
 

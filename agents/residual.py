@@ -27,8 +27,9 @@ import numpy as np
 
 
 def check_residual(residual: Any) -> dict[str, Any] | None:
-    """The ``residual`` hyperparameter entry, validated: None or ``{"base": name, "scale": s}``
-    with a scripted operator's name and 0 < s <= 2."""
+    """The ``residual`` hyperparameter entry, validated: None or ``{"base": name, "scale": s,
+    "limited": bool}`` with a scripted operator's name, 0 < s <= 2 and ``limited`` (default
+    False: the sum goes through a load-moment limiter)."""
     if residual is None or residual is False:
         return None
     from agents.policies import POLICY_NAMES
@@ -43,7 +44,33 @@ def check_residual(residual: Any) -> dict[str, Any] | None:
     scale = float(residual.get("scale", 0.5))
     if not (math.isfinite(scale) and 0.0 < scale <= 2.0):
         raise ValueError(f"residual scale must be in (0, 2], got {residual.get('scale')!r}")
-    return {"base": base, "scale": scale}
+    limited = residual.get("limited", False)
+    if not isinstance(limited, bool):
+        raise ValueError(f"residual limited must be true or false, got {limited!r}")
+    return {"base": base, "scale": scale, "limited": limited}
+
+
+class _Given:
+    """An 'operator' whose action is set from outside (the residual sum fed to a limiter)."""
+
+    def __init__(self, n_actions: int):
+        self.n_actions = n_actions
+        self.action = None
+
+    def reset(self) -> None:
+        pass
+
+    def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
+        return self.action, state
+
+
+def _limiter(env: gym.Env, limited: bool):
+    if not limited:
+        return None, None
+    from agents.scripted import LoadMomentLimiter
+
+    given = _Given(int(env.action_space.shape[0]))
+    return given, LoadMomentLimiter(given, env)
 
 
 def _augmented_space(env: gym.Env) -> gym.spaces.Box:
@@ -62,18 +89,22 @@ class ResidualAction(gym.Wrapper):
     ``info["applied_action"]`` report both. The base operator's episode memory is cleared at
     every reset. A NaN or infinite correction raises ValueError (as the env does). With the
     release action (Recover) the sum applies there too: from a base that keeps the payload
-    (-1), a release (> 0) needs scale > 1.
+    (-1), a release (> 0) needs scale > 1. ``limited``: the sum then passes a
+    :class:`~agents.scripted.LoadMomentLimiter` (the safety device acts on what is applied,
+    learned part included).
     """
 
-    def __init__(self, env: gym.Env, base: str = "lift", scale: float = 0.5):
+    def __init__(self, env: gym.Env, base: str = "lift", scale: float = 0.5, limited: bool = False):
         super().__init__(env)
         from agents.policies import make_policy
 
-        cfg = check_residual({"base": base, "scale": scale})
-        self.base_name, self.scale = cfg["base"], cfg["scale"]
+        cfg = check_residual({"base": base, "scale": scale, "limited": limited})
+        self.base_name, self.scale, self.limited = cfg["base"], cfg["scale"], cfg["limited"]
         self.base = make_policy(self.base_name, env.unwrapped)
+        self._given, self.limiter = _limiter(env.unwrapped, self.limited)
         self.observation_space = _augmented_space(env)
         self._b = np.zeros(env.action_space.shape, dtype=np.float32)
+        self._obs = None
 
     def _augment(self, obs: np.ndarray) -> np.ndarray:
         return np.concatenate([np.asarray(obs, dtype=np.float32), self._b]).astype(np.float32)
@@ -81,7 +112,10 @@ class ResidualAction(gym.Wrapper):
     def reset(self, *, seed=None, options=None):
         obs, info = self.env.reset(seed=seed, options=options)
         self.base.reset()
+        if self.limiter is not None:
+            self.limiter.reset()
         self._b, _ = self.base.predict(obs)
+        self._obs = obs
         return self._augment(obs), info
 
     def step(self, action):
@@ -91,10 +125,14 @@ class ResidualAction(gym.Wrapper):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action must be finite, got {action!r}")
         applied = np.clip(self._b + self.scale * np.clip(a, -1.0, 1.0), -1.0, 1.0).astype(np.float32)
+        if self.limiter is not None:
+            self._given.action = applied
+            applied, _ = self.limiter.predict(self._obs)
         obs, reward, terminated, truncated, info = self.env.step(applied)
         info["base_action"] = self._b.copy()
         info["applied_action"] = applied
         self._b, _ = self.base.predict(obs)
+        self._obs = obs
         return self._augment(obs), reward, terminated, truncated, info
 
 
@@ -103,17 +141,20 @@ class ResidualPolicy:
     observation) and its base operator, behind the SB3 ``predict`` call: for one observation
     ``(n,)`` or a batch ``(n_envs, n)``, the applied action ``clip(b + scale a, -1, 1)``."""
 
-    def __init__(self, inner: Any, env: gym.Env, base: str, scale: float):
+    def __init__(self, inner: Any, env: gym.Env, base: str, scale: float, limited: bool = False):
         from agents.policies import make_policy
 
-        cfg = check_residual({"base": base, "scale": scale})
+        cfg = check_residual({"base": base, "scale": scale, "limited": limited})
         self.inner = inner
-        self.base_name, self.scale = cfg["base"], cfg["scale"]
+        self.base_name, self.scale, self.limited = cfg["base"], cfg["scale"], cfg["limited"]
         self.base = make_policy(self.base_name, env)
+        self._given, self.limiter = _limiter(getattr(env, "unwrapped", env), self.limited)
         self.path = getattr(inner, "path", "")
 
     def reset(self) -> None:
         self.base.reset()
+        if self.limiter is not None:
+            self.limiter.reset()
 
     def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
         o = np.asarray(obs, dtype=np.float32)
@@ -125,6 +166,10 @@ class ResidualPolicy:
         a, state = self.inner.predict(aug[0] if single else aug, state, episode_start, deterministic)
         applied = np.clip(b + self.scale * np.asarray(a, dtype=np.float32).reshape(b.shape), -1.0, 1.0)
         applied = applied.astype(np.float32)
+        if self.limiter is not None:
+            self._given.action = applied
+            applied, _ = self.limiter.predict(o2, episode_start=episode_start)
+            applied = np.asarray(applied, dtype=np.float32).reshape(b.shape)
         return (applied[0] if single else applied), state
 
 

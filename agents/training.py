@@ -176,6 +176,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="learn a correction on top of this scripted operator (e.g. lift; agents.residual)",
     )
     p.add_argument("--residual-scale", type=float, default=0.5, help="weight of the learned correction")
+    p.add_argument(
+        "--residual-limited",
+        action="store_true",
+        help="pass the residual sum through the load-moment limiter (the limiter acts on the learned part too)",
+    )
     p.add_argument("--out", default="runs", help="parent folder of the run folder")
     p.add_argument("--resume", default=None, help="model .zip to continue training (its vecnormalize.pkl too)")
     p.add_argument("--eval-freq", type=int, default=10_000, help="env steps between evaluations (0: none)")
@@ -198,7 +203,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         raise ValueError("--n-envs and --timesteps must be >= 1")
     hp["n_envs"], hp["n_timesteps"] = n_envs, timesteps
     if args.residual is not None:
-        hp["residual"] = {"base": args.residual, "scale": args.residual_scale}
+        hp["residual"] = {"base": args.residual, "scale": args.residual_scale, "limited": args.residual_limited}
     from agents.residual import check_residual
 
     residual = check_residual(hp.get("residual"))

@@ -44,6 +44,27 @@ def test_zero_correction_is_the_base_operator_bit_for_bit():
     assert np.any(obs_res[:, n:] != 0.0)  # the base action is observed
 
 
+def test_limited_zero_correction_is_the_limited_operator_bit_for_bit():
+    """With ``limited`` the sum passes the load-moment limiter: a zero correction on ``lift`` is
+    ``lift-limited``, the limiter's blocks included."""
+    env = gym.make("CraneLift-v0")
+    base = make_policy("lift-limited", env)
+    blocked = []
+
+    def limited(o):
+        a, _ = base.predict(o)
+        blocked.append(base.blocked[0])
+        return a
+
+    obs_base, r_base = _episode(env, limited, steps=120)
+    assert sum(blocked) > 10  # on this scenario the limiter blocks motions
+    wrapped = ResidualAction(gym.make("CraneLift-v0"), base="lift", scale=0.5, limited=True)
+    obs_res, r_res = _episode(wrapped, lambda o: np.zeros(4, np.float32), steps=120)
+    n = env.observation_space.shape[0]
+    np.testing.assert_array_equal(obs_res[:, :n], obs_base)
+    np.testing.assert_array_equal(r_res, r_base)
+
+
 def test_correction_is_scaled_added_and_clipped():
     env = ResidualAction(gym.make("CraneLift-v0"), base="lift", scale=0.5)
     obs, _ = env.reset(seed=SEED)
@@ -112,7 +133,7 @@ def test_train_residual_end_to_end_and_the_model_loads_as_a_residual_policy(tmp_
     assert r.returncode == 0, r.stderr[-3000:]
     (run,) = glob.glob(str(tmp_path / "CraneLift-v0" / "ppo_s0_*"))
     cfg = yaml.safe_load(open(os.path.join(run, "config.yml")))
-    assert cfg["CraneLift-v0"]["residual"] == {"base": "lift", "scale": 0.3}
+    assert cfg["CraneLift-v0"]["residual"] == {"base": "lift", "scale": 0.3, "limited": False}
     env = gym.make("CraneLift-v0")
     pol = make_policy(os.path.join(run, "model.zip"), env)
     assert isinstance(pol, ResidualPolicy) and pol.scale == 0.3 and pol.base_name == "lift"
