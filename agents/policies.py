@@ -70,8 +70,9 @@ def load_sb3(path: str, env: Any, device: str = "cpu") -> SB3Policy:
         env_id = getattr(getattr(env, "spec", None), "id", type(env).__name__)
         raise ValueError(
             f"{path!r} was trained for observations {model.observation_space.shape} and actions "
-            f"{model.action_space.shape}, but {env_id} has {obs_space.shape} and {act_space.shape}: "
-            "a model trained for another env"
+            f"{model.action_space.shape}, but {env_id} has {obs_space.shape} and {act_space.shape}"
+            + (" (its observation with the residual base action appended)" if residual is not None else "")
+            + ": a model trained for another env"
         )
     obs_rms, clip_obs, eps = None, 10.0, 1e-8
     stats = os.path.join(os.path.dirname(os.path.abspath(path)), "vecnormalize.pkl")
