@@ -332,11 +332,12 @@ class LiftOperator(ScriptedOperator):
         et = -dx * s + dy * c + off_t
         el, tel = r(obs, "boom_elevation"), r(obs, "telescope")
         el_rate, tel_rate = r(obs, "boom_rate"), r(obs, "telescope_rate")
+        swing_rate = r(obs, "swing_rate")
         radius = np.maximum(tel * np.cos(el) + self.boom_foot_offset, 1.0)
         # anti-sway gain 2 zeta omega, capped where the actuators cannot follow a short pendulum
         k_sway = np.minimum(2.0 * self.sway_damping * np.sqrt(9.81 / rope), self.max_sway_gain)
         vs, vb, vt, vw = self.speeds
-        a = self._zeros(obs.shape[0])
+        u = np.zeros((obs.shape[0], 4))  # wanted shares of the full-valve speeds
         self.phases = []
         for i, m in enumerate(memory):
             if "phase" not in m:
@@ -365,7 +366,7 @@ class LiftOperator(ScriptedOperator):
             v_tan = vt_ref + k_sway[i] * off_t[i]
             # swing: tangential tip speed over the tip radius, rate feedback
             w_cmd = v_tan / radius[i]
-            u_swing = (w_cmd - 0.3 * (r(obs[i : i + 1], "swing_rate")[0] - w_cmd)) / vs
+            u[i, 0] = (w_cmd - 0.3 * (swing_rate[i] - w_cmd)) / vs
             # radial and tip height: the boom pose (elevation, telescope) that puts the tip
             # above the target with rope_goal of rope (inverse kinematics in the luffing plane
             # from the boom foot), reached on speed profiles; radial anti-sway on the luffing
@@ -376,17 +377,18 @@ class LiftOperator(ScriptedOperator):
             sb = max(tel[i] * math.sin(el[i]), 1.0)
             el_cmd = math.copysign(min(self.luff_speed, abs(el_g - el[i]) / self.horizon), el_g - el[i])
             el_cmd -= self.radial_sway_share * k_sway[i] * off_r[i] / sb
-            u_boom = (el_cmd + 0.3 * (el_cmd - el_rate[i])) / vb if el_cmd != 0.0 else 0.0
+            u[i, 1] = (el_cmd + 0.3 * (el_cmd - el_rate[i])) / vb if el_cmd != 0.0 else 0.0
             tel_cmd = math.copysign(min(self.telescope_speed, abs(tel_g - tel[i]) / self.horizon), tel_g - tel[i])
-            u_tel = (tel_cmd + 0.3 * (tel_cmd - tel_rate[i])) / vt if tel_cmd != 0.0 else 0.0
-            # height: the winch (+: rope in, hook up) against the tip's measured rise
+            u[i, 2] = (tel_cmd + 0.3 * (tel_cmd - tel_rate[i])) / vt if tel_cmd != 0.0 else 0.0
+            # height: the winch (+: rope in, hook up) against the tip's commanded rise
             z_err = dz_tr if phase <= 1 else dz[i]
             vz = math.copysign(min(0.6, abs(z_err) / self.horizon), z_err)
             tip_rise = tel[i] * math.cos(el[i]) * el_cmd + math.sin(el[i]) * tel_cmd
-            u_winch = (vz - tip_rise) / vw
-            for j, u in enumerate((u_swing, u_boom, u_tel, u_winch)):
-                a[i, j] = self._valve(np.array([u]), self.deadbands[j])[0]
+            u[i, 3] = (vz - tip_rise) / vw
             self.phases.append(phase)
+        a = self._zeros(obs.shape[0])
+        for j in range(4):
+            a[:, j] = self._valve(u[:, j], self.deadbands[j])
         return a
 
     @staticmethod
