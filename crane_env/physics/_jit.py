@@ -3,6 +3,15 @@
 ``fastmath`` stays off: the NaN/Inf checks of the step rely on IEEE semantics. No jitclass and no
 function arguments, so ``cache=True`` works and vector-env workers load from the on-disk cache.
 
+``_nrt=False``: the kernels run without numba's reference-counting runtime. With it, every call
+of a kernel that numba does not inline increfs and decrefs each array of its arguments
+(atomic operations), and the parameter and work NamedTuples hold 38 arrays: that bookkeeping
+was 60 % of a physics step (11.4 us -> 4.7 us per full-model step without it, results
+bit-identical; ``benchmarks/bench_sim.py``). The price is that no kernel may allocate
+(``np.empty``, ``.copy()``, returning a new array): numba then refuses to compile it, which
+enforces the hot path's allocation-free rule. (``_nrt`` is a long-standing but underscored
+numba option, numba issue #1204.)
+
 numba keys a cached kernel on its own source file only, so a kernel that inlines a function from
 another module would keep a stale copy after that module changes. ``_invalidate_stale_cache``
 hashes all physics sources at import and clears this package's numba cache when they changed.
@@ -14,7 +23,7 @@ from pathlib import Path
 
 from numba import njit as _njit
 
-NJIT_OPTIONS = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
+NJIT_OPTIONS = dict(cache=True, fastmath=False, error_model="numpy", nogil=True, _nrt=False)
 
 
 def _invalidate_stale_cache() -> None:

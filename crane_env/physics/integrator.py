@@ -167,9 +167,14 @@ def _rope(prm, x, w, out, implicit):
     w.Qc[13] += T
     out[ROPE_TENSION] = T
     if implicit:
-        for a, b, s in ((12, 12, 1.0), (13, 13, 1.0), (12, 13, -1.0), (13, 12, -1.0)):
-            w.D[a, b] += s * c
-            w.K[a, b] += s * k
+        w.D[12, 12] += c
+        w.D[13, 13] += c
+        w.D[12, 13] -= c
+        w.D[13, 12] -= c
+        w.K[12, 12] += k
+        w.K[13, 13] += k
+        w.K[12, 13] -= k
+        w.K[13, 12] -= k
 
 
 @njit

@@ -81,33 +81,46 @@ def paper_base_coordinates(R: np.ndarray, p: np.ndarray, d6: float = 0.66, a6: f
 
 
 @njit
-def _hull(px, py, idx, n, hull):
-    """Convex hull (counter-clockwise, gift wrapping) of points idx[:n]; returns its size."""
+def _hull(cpos, loaded, hull):
+    """Convex hull (counter-clockwise, gift wrapping) of the supports i with loaded[i] (points
+    cpos[i, :2]); returns its size. ``loaded`` is a bit set over the supports (bit i: support
+    i carries load), so the kernel allocates nothing."""
+    n = 0
+    start = -1
+    for i in range(NS):
+        if loaded & (1 << i):
+            n += 1
+            # leftmost point (lowest x, then lowest y)
+            if start < 0:
+                start = i
+            elif cpos[i, 0] < cpos[start, 0] or (cpos[i, 0] == cpos[start, 0] and cpos[i, 1] < cpos[start, 1]):
+                start = i
     if n == 0:
         return 0
-    # leftmost point (lowest x, then lowest y)
-    start = 0
-    for i in range(1, n):
-        a, b = idx[i], idx[start]
-        if px[a] < px[b] or (px[a] == px[b] and py[a] < py[b]):
-            start = i
     m = 0
     cur = start
     while True:
-        hull[m] = idx[cur]
+        hull[m] = cur
         m += 1
-        nxt = (cur + 1) % n
-        for i in range(n):
-            if i == cur:
+        nxt = cur  # the next loaded support after cur, cyclically
+        for k in range(1, NS + 1):
+            j = (cur + k) % NS
+            if loaded & (1 << j):
+                nxt = j
+                break
+        for i in range(NS):
+            if i == cur or not (loaded & (1 << i)):
                 continue
-            a, b, c = idx[cur], idx[nxt], idx[i]
-            cross = (px[b] - px[a]) * (py[c] - py[a]) - (py[b] - py[a]) * (px[c] - px[a])
+            a, b, c = cur, nxt, i
+            bx, by = cpos[b, 0] - cpos[a, 0], cpos[b, 1] - cpos[a, 1]
+            cx, cy = cpos[c, 0] - cpos[a, 0], cpos[c, 1] - cpos[a, 1]
+            cross = bx * cy - by * cx
             if cross < 0.0:
                 nxt = i
             elif cross == 0.0:
                 # collinear: keep the farther one
-                db = (px[b] - px[a]) ** 2 + (py[b] - py[a]) ** 2
-                dc = (px[c] - px[a]) ** 2 + (py[c] - py[a]) ** 2
+                db = bx**2 + by**2
+                dc = cx**2 + cy**2
                 if dc > db:
                     nxt = i
         cur = nxt
@@ -124,10 +137,7 @@ def stability(cpos, out, com, hull):
     support indices of the polygon, counter-clockwise. ``com`` (3,) is the machine's centre of
     mass (m, world).
     """
-    px = np.empty(NS)
-    py = np.empty(NS)
-    idx = np.empty(NS, dtype=np.int64)
-    n = 0
+    loaded = 0
     ftot = 0.0
     cx = 0.0
     cy = 0.0
@@ -135,22 +145,19 @@ def stability(cpos, out, com, hull):
     fry = 0.0
     frz = 0.0
     for i in range(NS):
-        px[i] = cpos[i, 0]
-        py[i] = cpos[i, 1]
         fn = out[IFN + i]
         frx -= out[IFT + 2 * i]
         fry -= out[IFT + 2 * i + 1]
         frz -= fn
         if fn > 0.0:
-            idx[n] = i
-            n += 1
+            loaded |= 1 << i
             ftot += fn
-            cx += fn * px[i]
-            cy += fn * py[i]
+            cx += fn * cpos[i, 0]
+            cy += fn * cpos[i, 1]
     if ftot > 0.0:
         cx /= ftot
         cy /= ftot
-    m = _hull(px, py, idx, n, hull)
+    m = _hull(cpos, loaded, hull)
     if m < 3:
         return 0.0, 0.0, cx, cy, m
     margin = math.inf
@@ -159,21 +166,21 @@ def stability(cpos, out, com, hull):
     for e in range(m):
         a = hull[e]
         b = hull[(e + 1) % m]
-        ex = px[b] - px[a]
-        ey = py[b] - py[a]
+        ex = cpos[b, 0] - cpos[a, 0]
+        ey = cpos[b, 1] - cpos[a, 1]
         L = math.sqrt(ex * ex + ey * ey)
         if L == 0.0:
             continue
         ex /= L
         ey /= L
         # inward normal of a counter-clockwise polygon edge: (-ey, ex)
-        d = (cx - px[a]) * -ey + (cy - py[a]) * ex
+        d = (cx - cpos[a, 0]) * -ey + (cy - cpos[a, 1]) * ex
         if d < margin:
             margin = d
         # force angle: axis a_i along the edge (horizontal), l_i = CoM offset normal to it
         # l_i: normal from the centre of mass to the tip-over axis (Papadopoulos-Rey)
-        lx = px[a] - com[0]
-        ly = py[a] - com[1]
+        lx = cpos[a, 0] - com[0]
+        ly = cpos[a, 1] - com[1]
         lz = cpos[a, 2] - com[2]
         s = lx * ex + ly * ey
         lx -= s * ex
