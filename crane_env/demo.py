@@ -162,7 +162,7 @@ def simulate(sc: Scenario, drop: bool) -> Run:
     n = int(round(sc.duration / sim.dt))
     lim = math.radians(sc.drop_tilt_deg)
     for _ in range(n):
-        # one physics step per call: the drop reacts within a step (5 ms)
+        # one physics step per call: the drop reacts within a step (1/600 s)
         status = sim.advance(sim.dt)
         if status != 0:
             run.status = status

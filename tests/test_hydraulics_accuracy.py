@@ -1,7 +1,8 @@
 """Accuracy of the hydraulic drive at the default physics step against a tight reference.
 
 The step under test is ``Simulator.advance`` with ``drive="hydraulic"`` (linearly implicit
-BDF2 with restarts and substeps at valve events, ``model.dt`` = 5 ms). The reference
+BDF2 with restarts and substeps at valve events) at the default step ``model.dt`` = 1/600 s,
+chosen for these criteria (at 5 ms they failed: 9.3 % and 3.3 mm; see integrator.py). The reference
 integrates ``crane_env.physics.integrator.derivatives`` -- the same equations, hydraulic states
 included (spools, chamber pressures, cavitation voids, pump flow, drum, energies; the pump-line
 pressures are solved inside) -- with scipy's Radau at rtol 1e-9
@@ -25,6 +26,9 @@ Criteria (fixed by the project's issue; not to be relaxed):
    1.25 ms); measured 1.6-23 (orders 0.7-4.5: second order where the flow is smooth, first
    order through the valve events' restarts, which set the swing's 1e-5 rad at 1.25 ms).
 
+Measured at 1/600 s: 1.46 % of the 28.1 MPa peak (winch P1, in the ringing after the last
+stop), positions within 0.28 mm (swing arc at the load radius; rope 0.17 mm, drum 0.19 mm).
+
 The reference's own error (checked against rtol 1e-11, atol / 100) is below 1e-4 of the peak
 pressure and 1e-6 m, far below the thresholds.
 """
@@ -38,9 +42,8 @@ import sys
 import time
 
 import numpy as np
-import pytest
 
-from crane_env.physics import Simulator
+from crane_env.physics import CraneModel, Simulator
 from crane_env.physics import layout as L
 
 sys.path.insert(0, os.path.dirname(__file__))
@@ -50,7 +53,8 @@ DEG = math.pi / 180.0
 PRESSURE_TOL = 0.02  # criterion 1: fraction of the peak chamber pressure
 POSITION_TOL = 1.0e-3  # criterion 2: m
 MIN_RATIO = 1.5  # criterion 3: error ratio per halving of dt
-H_FINE = 0.00125  # s, finest step of the convergence study; reference output grid
+#: s, the reference's output grid: divides the default step 1/600 s and every step of DTS
+H_FINE = 0.005 / 12
 DTS = (0.005, 0.0025, 0.00125)
 
 POSE = dict(swing=math.pi, elevation=50.0 * DEG, telescope=10.5, rope=6.0, payload=3000.0)
@@ -190,7 +194,7 @@ def describe(e: dict, dt: float) -> str:
 def default_step_errors():
     ref = reference_run()
     step = step_run()
-    assert step["dt"] == 0.005, step["dt"]
+    assert step["dt"] == CraneModel.dt, step["dt"]  # the default step
     e = errors(step, on_grid(ref, step["dt"]))
     return e, step, ref
 
@@ -239,17 +243,6 @@ def test_reference_is_converged():
 
 
 # --------------------------------------------------------------------------- 1, 2. accuracy
-_OPEN = (
-    "open defect (issue 3): the step is second order, but at the default 5 ms step the ringing "
-    "after a winch stop is not resolved: the drum (J / r^2 = 1.6 t) on the winch motor's oil "
-    "columns (no leakage in the paper's model) rings at about 17 Hz for the whole 1 s hold, and "
-    "BDF2's phase lags 7 % of the mode's advance per step there (omega dt = 0.53); the load's "
-    "4-6 Hz modes drift too. Measured 9.3 % of peak pressure, 1.5 mm rope and 3.3 mm swing arc at 5 ms; "
-    "3.3 % / 0.43 mm at 2.5 ms; 0.84 % / 0.14 mm at 1.25 ms. strict: passing makes this fail"
-)
-
-
-@pytest.mark.xfail(strict=True, reason=_OPEN)
 def test_chamber_pressures_within_2pct_of_peak():
     e, step, ref = default_step_errors()
     msg = describe(e, step["dt"]) + f" [step run {step['wall_s']:.2f} s, reference {ref['wall_s']:.1f} s]"
@@ -257,7 +250,6 @@ def test_chamber_pressures_within_2pct_of_peak():
     assert e["pressure"] <= PRESSURE_TOL, msg
 
 
-@pytest.mark.xfail(strict=True, reason=_OPEN)
 def test_actuator_positions_within_1mm():
     e, step, _ = default_step_errors()
     msg = describe(e, step["dt"])

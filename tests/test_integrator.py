@@ -1,6 +1,9 @@
 """Accuracy of the default fixed physics step against a tight reference solution of the same ODE.
 
-The step under test is ``Simulator.advance`` (linearly implicit Euler, ``model.dt`` = 5 ms).
+The step under test is ``Simulator.advance`` (linearly implicit BDF2) at ``MECH_DT`` = 5 ms,
+three times the default step ``model.dt`` = 1/600 s: the default is set by the hydraulic drive's
+accuracy (tests/test_hydraulics_accuracy.py); the mechanics meets its criteria at 5 ms already,
+and the convergence study below shows the errors falling with the step.
 The reference integrates ``crane_env.physics.integrator.derivatives`` -- the same equations --
 with scipy's Radau at rtol 1e-9 (tests/reference_solution.py); its own error is below 1e-7 deg
 of tilt and 1e-5 of the peak support force in these scenarios, so every difference measured
@@ -50,6 +53,7 @@ MIN_RATIO_EACH = 1.3  # criterion 4: error ratio per halving of dt (and order >=
 ENERGY_TOL = 1.0e-3  # criterion 5: fraction of the energy exchanged
 TIP_ANGLE = 10.0 * DEG
 H_FINE = 0.00125  # s, finest step of the convergence study; reference output grid
+MECH_DT = 0.005  # s, the step of criteria 1-3 (3 x the default 1/600 s)
 DTS = (0.01, 0.005, 0.0025, 0.00125)  # s, the convergence study's steps
 
 # common pose: boom 40 deg above horizontal, telescope 14 m, rope 5 m
@@ -67,7 +71,7 @@ def rocking_swing(dt: float | None = None):
     d as the boom swings past (quasi-statically: tilt stays below 0.1 deg). The crane starts
     settled and already swinging (joint rate = servo reference rate), so the ideal servo
     gives no step kick at t = 0."""
-    sim = Simulator(dt=dt)
+    sim = Simulator(dt=MECH_DT if dt is None else dt)
     sim.reset(swing=-170.0 * DEG, payload=1200.0, **POSE)
     rate = 0.2
     x = sim.get_state()
@@ -79,7 +83,7 @@ def rocking_swing(dt: float | None = None):
 
 def settle_from_rest(dt: float | None = None):
     """Released unsettled, supports just touching, boom over the front with 1.5 t."""
-    sim = Simulator(dt=dt)
+    sim = Simulator(dt=MECH_DT if dt is None else dt)
     sim.reset(swing=math.pi, payload=1500.0, settle=False, **POSE)
     return sim, 2.0
 
@@ -89,14 +93,14 @@ def tip_ground_failure(dt: float | None = None):
     most loaded outrigger a (front left) fails (Weibull, 0.4 m deep): the crane tips over a."""
     grounds = [Ground()] * 8
     grounds[0] = Ground.failing(at=0.2)
-    sim = Simulator(dt=dt)
+    sim = Simulator(dt=MECH_DT if dt is None else dt)
     sim.reset(swing=-135.0 * DEG, payload=3000.0, grounds=tuple(grounds), **POSE)
     return sim, 3.0
 
 
 def tip_beyond_limit(dt: float | None = None):
     """3 t over the rear (swing 0): beyond the static limit, no equilibrium; it tips back."""
-    sim = Simulator(dt=dt)
+    sim = Simulator(dt=MECH_DT if dt is None else dt)
     sim.reset(swing=0.0, payload=3000.0, **POSE)
     return sim, 3.0
 
@@ -224,7 +228,7 @@ def test_advance_does_not_depend_on_how_it_is_chunked():
 # --------------------------------------------------------------------------- 1. rocking
 def test_rocking_matches_reference():
     sim, duration = rocking_swing()
-    assert sim.settled and sim.dt == 0.005, f"settled {sim.settled}, dt {sim.dt}"
+    assert sim.settled and sim.dt == MECH_DT, f"settled {sim.settled}, dt {sim.dt}"
     ref = on_grid(reference_run("rocking_swing"), sim.dt)
     # the scenario is what it claims: d lifts off and sets down again, the others stay loaded
     F = ref["support_forces"]
@@ -245,7 +249,7 @@ def test_rocking_matches_reference():
 # --------------------------------------------------------------------------- 2. settle
 def test_settle_from_rest_matches_reference():
     sim, duration = settle_from_rest()
-    assert sim.dt == 0.005, sim.dt
+    assert sim.dt == MECH_DT, sim.dt
     assert np.all(sim.support_forces == 0.0), f"released with the supports just touching: {sim.support_forces} N"
     ref = on_grid(reference_run("settle_from_rest"), sim.dt)
     step = step_trajectory(sim, duration)
@@ -263,7 +267,7 @@ def test_settle_from_rest_matches_reference():
 @pytest.mark.parametrize("name", ["tip_ground_failure", "tip_beyond_limit"])
 def test_tip_over_time_matches_reference(name):
     sim, duration = SCENARIOS[name]()
-    assert sim.dt == 0.005, sim.dt
+    assert sim.dt == MECH_DT, sim.dt
     assert sim.settled == (name != "tip_beyond_limit"), f"{name}: settled = {sim.settled}"
     ref = reference_run(name)
     assert math.isfinite(ref["t10"]), f"{name}: the reference does not tip within {duration} s"

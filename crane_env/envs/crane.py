@@ -96,7 +96,7 @@ class CraneEnv(gym.Env):
 
     Out-of-range values are clipped to [-1, 1]; a NaN or infinite action raises ValueError.
     The voltages are held for the control period (``control_period``, 0.1 s) and fed to the
-    spool dynamics at every physics step (``physics_dt`` 5 ms) inside compiled code.
+    spool dynamics at every physics step (``physics_dt`` 1/600 s) inside compiled code.
 
     ## Observation Space
     ``Box(-50, 50, (n,), float32)``, n = 43 (Recover) or 46 (Lift); each entry is the physical

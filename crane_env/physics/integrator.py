@@ -38,8 +38,16 @@ cavitation void opening or filling within the step (``hydraulic_event``) -- spli
 into ``HYD_EVENT_SUBSTEPS`` BDF2 substeps (the make-up valves' opening is no event: their
 laminar orifice law is linear through it).
 
-The default physics step is ``CraneModel.dt`` = 5 ms; its accuracy against a Radau reference
-(rtol 1e-9) is tested in tests/test_integrator.py and tests/test_hydraulics_accuracy.py.
+The default physics step is ``CraneModel.dt`` = 1/600 s; its accuracy against a Radau
+reference (rtol 1e-9) is tested in tests/test_integrator.py and tests/test_hydraulics_accuracy.py.
+The step is set by the hydraulics: the winch drum (J / r^2 = 1.6 t) on its motor's oil columns
+(no leakage in the paper's model) rings at 12-17 Hz after a stop, lightly damped, and BDF2's
+relative phase error, about (omega dt)^2 / 3 (5 % at 5 ms, 0.6 % at 1/600 s), accumulates
+over the ringing. In a
+lift-swing-lower manoeuvre the chamber pressures are within 1.5 % of their peak and every
+actuator position within 0.3 mm at 1/600 s; at 5 ms they were 9.3 % and 3.3 mm (2.5 ms: 3.3 %,
+2 ms: 2.1 %), against the 2 % and 1 mm asked. The mechanics alone meets its criteria at 5 ms
+too (``Simulator(dt=0.005)`` is about 3x faster where the hydraulic transients do not matter).
 
 ``derivatives`` evaluates the same equations as an ODE right-hand side (for scipy's
 ``solve_ivp`` reference solutions and the energy test).

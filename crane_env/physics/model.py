@@ -381,7 +381,10 @@ class CraneModel:
     tip_contact: LoadContact = field(default_factory=lambda: LoadContact(k=5.0e6, c=2.0e5))
     ideal_drive: IdealDrive = field(default_factory=IdealDrive)
     wheel_gap: float = 0.05  # m, wheels hang this far up when on outriggers
-    dt: float = 0.005  # s, default physics step (see integrator.py for why this is safe)
+    # s, default physics step, 1/600 s (600 Hz; 60 steps per 0.1 s control period): the step at
+    # which the full model, hydraulics included, meets its accuracy criteria against a tight
+    # reference (integrator.py, tests/test_hydraulics_accuracy.py)
+    dt: float = 1.0 / 600.0
     friction: bool = True  # False: every LuGre force is zero (for energy tests)
     hydraulics: Hydraulics = field(default_factory=Hydraulics)
 
