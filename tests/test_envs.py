@@ -164,6 +164,26 @@ def test_overturning_terminates_and_the_time_limit_truncates():
     assert not any(t for t, _ in flags) and [tr for _, tr in flags] == [False] * 14 + [True]
 
 
+def test_falling_onto_the_boom_head_is_an_overturn_below_the_tilt_limit():
+    """Seed 20055 of CraneRecover-v0 with the start motion held (boom going down): the crane
+    tips until its boom head hits the ground at 22 deg, under the 25 deg limit (5.3 s). That
+    ends the episode as an overturn (it used to run on, lying on the boom head)."""
+    env = gym.make("CraneRecover-v0")
+    obs, info = env.reset(seed=20055)
+    assert not info["boom_on_ground"] and not info["overturned"]
+    u = env.unwrapped
+    a = np.zeros(5, np.float32)
+    a[:4] = obs[u.observation_structure["spool_swing"] : u.observation_structure["spool_swing"] + 4]
+    a[4] = -1.0
+    for _ in range(300):
+        _, _, term, trunc, info = env.step(a)
+        if term or trunc:
+            break
+    assert term and not trunc, f"no termination in 300 steps (tilt {info['tilt_deg']:.1f} deg)"
+    assert info["boom_on_ground"] and info["overturned"] and u.sim.tip_ground_force > 0.0
+    assert info["tilt_deg"] < 25.0 and info["reward_overturn"] == -RewardWeights().overturn
+
+
 def test_releasing_the_payload_while_tipping_saves_the_crane():
     """The paper's case-study-1 result: dropping the load once the base tilts rolls it back."""
     env = gym.make("CraneRecover-v0")

@@ -146,7 +146,9 @@ class CraneEnv(gym.Env):
     replays a scenario; ``info["scenario"]`` holds the one drawn.
 
     ## Episode End
-    Termination: the base tilts past ``tilt_limit_deg`` (25 deg; overturned); Lift: the hook is
+    Termination: overturned, i.e. the base tilts past ``tilt_limit_deg`` (25 deg) or the boom
+    head touches the ground (``info["boom_on_ground"]``: the crane has fallen onto its boom,
+    which can prop it up below the tilt limit); Lift: the hook is
     within ``target_tolerance`` of the target with sway under 2 degrees; a numerical failure of
     the simulator (``info["sim_error"]`` says what; the observation stays finite).
     Truncation: the time limit (``max_episode_steps`` of the registration: 600 steps = 60 s
@@ -402,6 +404,7 @@ class CraneEnv(gym.Env):
         self._target = np.array(sc.target, dtype=np.float64)
         self._released = False
         self._overturned = False
+        self._boom_down = False
         self._sim_error = ""
         self._prev_sway[:] = self.sim.sway
         self._last_obs = self._observe()
@@ -459,7 +462,12 @@ class CraneEnv(gym.Env):
             else:
                 self._last_obs = obs
         tilt = self._raw[43]
-        overturned = tilt > self.tilt_limit
+        # overturned: tilted past the limit, or fallen onto the boom head at any tilt (a crane
+        # whose boom head rests on the ground has tipped over, even when the boom props it up
+        # below the limit)
+        boom_down = bool(self.sim.out[L.FN][L.IC_TIP] > 0.0)
+        overturned = bool(tilt > self.tilt_limit or boom_down)
+        self._boom_down = boom_down
         success = False
         dist = self._target_distance()
         if self.task == "lift":
@@ -549,6 +557,7 @@ class CraneEnv(gym.Env):
         info["failed_support"] = SUPPORT_NAMES[sc.failure_support] if sc.failure_support >= 0 else None
         info["payload_released"] = self._released
         info["overturned"] = self._overturned
+        info["boom_on_ground"] = self._boom_down
         info["sim_error"] = self._sim_error
         info["time"] = sim.t
         info["scenario"] = sc
