@@ -1,9 +1,9 @@
 """Accuracy of the default fixed physics step against a tight reference solution of the same ODE.
 
-The step under test is ``Simulator.advance`` (linearly implicit BDF2) at ``MECH_DT`` = 5 ms,
-three times the default step ``model.dt`` = 1/600 s: the default is set by the hydraulic drive's
-accuracy (tests/test_hydraulics_accuracy.py); the mechanics meets its criteria at 5 ms already,
-and the convergence study below shows the errors falling with the step.
+The step under test is ``Simulator.advance`` (linearly implicit BDF2), for criteria 1-3 both at
+the default step ``model.dt`` = 1/600 s and at ``MECH_DT`` = 5 ms, three times longer: the
+default is set by the hydraulic drive's accuracy (tests/test_hydraulics_accuracy.py), and the
+mechanics meets its criteria at 5 ms already (``Simulator(dt=0.005)`` for mechanical studies).
 The reference integrates ``crane_env.physics.integrator.derivatives`` -- the same equations --
 with scipy's Radau at rtol 1e-9 (tests/reference_solution.py); its own error is below 1e-7 deg
 of tilt and 1e-5 of the peak support force in these scenarios, so every difference measured
@@ -36,7 +36,7 @@ import sys
 import numpy as np
 import pytest
 
-from crane_env.physics import Ground, Simulator, reference
+from crane_env.physics import CraneModel, Ground, Simulator, reference
 from crane_env.physics import layout as L
 from crane_env.physics.dynamics import crba, kinematics, kinetic_energy, make_work, potential_energy, spatial_inertias
 from crane_env.physics.integrator import derivatives
@@ -52,8 +52,11 @@ TIP_TOL = 0.02  # criterion 3: fraction of the reference tip-over time
 MIN_RATIO_EACH = 1.3  # criterion 4: error ratio per halving of dt (and order >= 1 overall)
 ENERGY_TOL = 1.0e-3  # criterion 5: fraction of the energy exchanged
 TIP_ANGLE = 10.0 * DEG
-H_FINE = 0.00125  # s, finest step of the convergence study; reference output grid
+#: s, the reference output grid: divides every step of DTS and the default step 1/600 s
+H_FINE = 0.005 / 12
 MECH_DT = 0.005  # s, the step of criteria 1-3 (3 x the default 1/600 s)
+#: criteria 1-3 are checked at MECH_DT and at the default step
+CRITERIA_DTS = pytest.mark.parametrize("dt", [MECH_DT, CraneModel.dt], ids=["5ms", "default"])
 DTS = (0.01, 0.005, 0.0025, 0.00125)  # s, the convergence study's steps
 
 # common pose: boom 40 deg above horizontal, telescope 14 m, rope 5 m
@@ -226,9 +229,10 @@ def test_advance_does_not_depend_on_how_it_is_chunked():
 
 
 # --------------------------------------------------------------------------- 1. rocking
-def test_rocking_matches_reference():
-    sim, duration = rocking_swing()
-    assert sim.settled and sim.dt == MECH_DT, f"settled {sim.settled}, dt {sim.dt}"
+@CRITERIA_DTS
+def test_rocking_matches_reference(dt):
+    sim, duration = rocking_swing(dt)
+    assert sim.settled and sim.dt == dt, f"settled {sim.settled}, dt {sim.dt}"
     ref = on_grid(reference_run("rocking_swing"), sim.dt)
     # the scenario is what it claims: d lifts off and sets down again, the others stay loaded
     F = ref["support_forces"]
@@ -241,22 +245,23 @@ def test_rocking_matches_reference():
     assert np.nanmax(ref["tilt"]) < 5.0 * DEG, f"max tilt {np.nanmax(ref['tilt']) / DEG:.3f} deg"
     step = step_trajectory(sim, duration)
     e = errors(step, ref)
-    msg = f"rocking (swing through the a-diagonal, dt = 5 ms): {describe(e)}"
+    msg = f"rocking (swing through the a-diagonal, dt = {1e3 * dt:.4g} ms): {describe(e)}"
     assert e["tilt_deg"] <= TILT_TOL_DEG, msg
     assert e["force"] <= FORCE_TOL, msg
 
 
 # --------------------------------------------------------------------------- 2. settle
-def test_settle_from_rest_matches_reference():
-    sim, duration = settle_from_rest()
-    assert sim.dt == MECH_DT, sim.dt
+@CRITERIA_DTS
+def test_settle_from_rest_matches_reference(dt):
+    sim, duration = settle_from_rest(dt)
+    assert sim.dt == dt, sim.dt
     assert np.all(sim.support_forces == 0.0), f"released with the supports just touching: {sim.support_forces} N"
     ref = on_grid(reference_run("settle_from_rest"), sim.dt)
     step = step_trajectory(sim, duration)
     e = errors(step, ref)
     late = errors(step, ref | {"tilt": np.where(ref["t"] > 0.05, ref["tilt"], np.nan)})
     msg = (
-        f"settle from rest (dt = 5 ms): {describe(e)}; after the first 50 ms: "
+        f"settle from rest (dt = {1e3 * dt:.4g} ms): {describe(e)}; after the first 50 ms: "
         f"{100 * late['force']:.3g} % at t = {late['force_t']:.3f} s"
     )
     assert e["tilt_deg"] <= TILT_TOL_DEG, msg
@@ -264,10 +269,11 @@ def test_settle_from_rest_matches_reference():
 
 
 # --------------------------------------------------------------------------- 3. tip-over
+@CRITERIA_DTS
 @pytest.mark.parametrize("name", ["tip_ground_failure", "tip_beyond_limit"])
-def test_tip_over_time_matches_reference(name):
-    sim, duration = SCENARIOS[name]()
-    assert sim.dt == MECH_DT, sim.dt
+def test_tip_over_time_matches_reference(name, dt):
+    sim, duration = SCENARIOS[name](dt)
+    assert sim.dt == dt, sim.dt
     assert sim.settled == (name != "tip_beyond_limit"), f"{name}: settled = {sim.settled}"
     ref = reference_run(name)
     assert math.isfinite(ref["t10"]), f"{name}: the reference does not tip within {duration} s"
@@ -275,7 +281,7 @@ def test_tip_over_time_matches_reference(name):
     t10 = crossing_time(step["t"], step["tilt"], TIP_ANGLE)
     rel = (t10 - ref["t10"]) / ref["t10"]
     assert abs(rel) <= TIP_TOL, (
-        f"{name}: tilt passes 10 deg at {t10:.4f} s with the 5 ms step, at {ref['t10']:.4f} s in the "
+        f"{name}: tilt passes 10 deg at {t10:.4f} s with the {1e3 * dt:.4g} ms step, at {ref['t10']:.4f} s in the "
         f"reference: {100 * rel:+.3f} %"
     )
 
