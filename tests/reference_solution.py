@@ -1,6 +1,6 @@
 """Tight-tolerance reference solutions of the simulator's own equations (a test helper).
 
-The default physics step (:func:`crane_env.physics.integrator.step`, linearly implicit Euler)
+The physics step (:func:`crane_env.physics.integrator.step`, linearly implicit BDF2)
 integrates ``dx/dt = f(t, x)`` with ``f`` = :func:`crane_env.physics.integrator.derivatives`.
 This module integrates the *same* right-hand side with scipy's ``solve_ivp`` (Radau IIA, order
 5, ``rtol = 1e-9`` and a small absolute tolerance per component, :func:`default_atol`), so a

@@ -71,8 +71,8 @@ def test_unloaded_machine_on_wheels_vertical_frequency_and_damping():
     8 cm of the wheels' centroid and heave hardly couples with pitch; friction is off so the
     tyres' tangential (bristle) stiffness does not join in.
     """
-    # a 1 ms step: the default 5 ms step's backward-Euler damping adds about wn dt / 2 = 0.045
-    # to this 18 rad/s mode's damping ratio (see integrator.py)
+    # a 1 ms step: a 5 ms backward-Euler step's numerical damping would add about wn dt / 2 =
+    # 0.045 to this 18 rad/s mode's damping ratio (see integrator.py)
     sim = Simulator(reference().replace(friction=False), dt=0.001)
     sim.reset(swing=math.pi, elevation=78 * DEG, telescope=9.5, rope=1.0, payload=0.0, mode="wheels")
     m = sim.model.total_mass_empty

@@ -131,6 +131,39 @@ def test_stability_margin_and_force_angle():
     assert 0 < st.force_angle < light.force_angle
 
 
+def test_support_polygon_skips_collinear_duplicate_and_unloaded_points():
+    """``outputs.stability`` on hand-made contact points: a 4 x 2 m rectangle of loaded
+    supports (0-3), a loaded point on the middle of an edge (4), a loaded duplicate of a corner
+    (5), an unloaded point far outside (6). The polygon is the rectangle, counter-clockwise; the
+    margin is the centre of pressure's distance to the nearest edge."""
+    from crane_env.physics.outputs import stability
+
+    cpos = np.zeros((L.NC, 3))
+    pts = [(-2, -1), (2, -1), (2, 1), (-2, 1), (0, -1), (2, 1), (10, 10), (0, 0)]
+    for i, (x, y) in enumerate(pts):
+        cpos[i, :2] = x, y
+    out = np.zeros(L.NOUT)
+    fn = [1.0, 1.0, 1.0, 1.0, 2.0, 1.0, 0.0, 0.0]
+    out[L.FN][: len(fn)] = fn
+    hull = np.zeros(8, dtype=np.int64)
+    margin, _, cx, cy, n = stability(cpos, out, np.array([0.0, 0.0, 1.0]), hull)
+    # centre of pressure: (sum fn x, sum fn y) / sum fn
+    fx = sum(f * x for f, (x, _) in zip(fn, pts)) / sum(fn)
+    fy = sum(f * y for f, (_, y) in zip(fn, pts)) / sum(fn)
+    assert (cx, cy) == pytest.approx((fx, fy))
+    corners = {tuple(cpos[i, :2]) for i in hull[:n]}
+    assert n == 4 and corners == {(-2.0, -1.0), (2.0, -1.0), (2.0, 1.0), (-2.0, 1.0)}, hull[:n]
+    # counter-clockwise: positive signed area
+    xy = cpos[hull[:n], :2]
+    area = 0.5 * sum(xy[k, 0] * xy[(k + 1) % n, 1] - xy[(k + 1) % n, 0] * xy[k, 1] for k in range(n))
+    assert area == pytest.approx(8.0)
+    assert margin == pytest.approx(min(fx + 2, 2 - fx, fy + 1, 1 - fy))
+    # fewer than three loaded supports: no polygon, margin 0
+    out[L.FN][:8] = [1.0, 1.0, 0, 0, 0, 0, 0, 0]
+    margin, _, _, _, n = stability(cpos, out, np.array([0.0, 0.0, 1.0]), hull)
+    assert n == 2 and margin == 0.0
+
+
 def test_bearing_capacity_exceeded_starts_a_failure():
     """Ground that fails once the pad pressure first exceeds its bearing capacity."""
     sim = Simulator()

@@ -161,7 +161,9 @@ class CraneEnv(gym.Env):
     ``render_mode`` ("rgb_array").
 
     ## Version History
-    - v0: first release.
+    - v0: first release. Changed before any published release (so the id stays v0):
+      2026-12-16, the physics step 5 ms -> 1/600 s (the hydraulic drive's accuracy) and
+      falling onto the boom head ends the episode as an overturn (``info["boom_on_ground"]``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}

@@ -42,8 +42,8 @@ The default physics step is ``CraneModel.dt`` = 1/600 s; its accuracy against a 
 reference (rtol 1e-9) is tested in tests/test_integrator.py and tests/test_hydraulics_accuracy.py.
 The step is set by the hydraulics: the winch drum (J / r^2 = 1.6 t) on its motor's oil columns
 (no leakage in the paper's model) rings at 12-17 Hz after a stop, lightly damped, and BDF2's
-relative phase error, about (omega dt)^2 / 3 (5 % at 5 ms, 0.6 % at 1/600 s), accumulates
-over the ringing. In a
+relative phase error, about (omega dt)^2 / 3 (4-7 % at 5 ms, 0.5-1 % at 1/600 s over
+12-17 Hz), accumulates over the ringing. In a
 lift-swing-lower manoeuvre the chamber pressures are within 1.5 % of their peak and every
 actuator position within 0.3 mm at 1/600 s; at 5 ms they were 9.3 % and 3.3 mm (2.5 ms: 3.3 %,
 2 ms: 2.1 %), against the 2 % and 1 mm asked. The mechanics alone meets its criteria at 5 ms
