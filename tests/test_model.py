@@ -86,3 +86,32 @@ def test_advance_rejects_bad_duration_and_commands():
     with pytest.raises(ValueError, match="grounds"):
         sim.set_ground([Ground()] * 7)
     assert np.all(np.isfinite(sim.get_state()[: L.ITF]))
+
+
+def test_wheel_gap_follows_the_support_positions():
+    """The wheels' clearance on outriggers is the support geometry's (0.05 m on the reference
+    crane), not a separate parameter that could disagree with it: a settled crane on outriggers
+    has its front wheels that far up (less the pads' deflection), and lowering the wheels in
+    the model lowers them in the simulation."""
+    m = reference()
+    assert m.wheel_gap == pytest.approx(0.05, abs=1e-12)
+    with pytest.raises(TypeError):
+        m.replace(wheel_gap=0.1)
+
+    def front_wheel_gap(model):
+        sim = Simulator(model)
+        sim.reset(swing=math.pi, elevation=math.radians(60), telescope=10.0, rope=3.0, payload=0.0)
+        assert sim.settled and np.all(sim.support_forces[4:] == 0.0)
+        return -sim.work.gap[4:6, 0]  # clearance of wheels e, f (m)
+
+    gap = front_wheel_gap(m)
+    assert np.all((gap > 0.04) & (gap < 0.05)), gap
+    lower = [
+        dataclasses.replace(s, position=(s.position[0], s.position[1], s.position[2] - 0.02))
+        if s.kind == "wheel"
+        else s
+        for s in m.supports
+    ]
+    m2 = m.replace(supports=tuple(lower))
+    assert m2.wheel_gap == pytest.approx(0.03, abs=1e-12)
+    np.testing.assert_allclose(front_wheel_gap(m2), gap - 0.02, atol=2e-4)

@@ -380,7 +380,6 @@ class CraneModel:
     # the boom head meeting the ground in an overturn [beyond the paper; assumed values]
     tip_contact: LoadContact = field(default_factory=lambda: LoadContact(k=5.0e6, c=2.0e5))
     ideal_drive: IdealDrive = field(default_factory=IdealDrive)
-    wheel_gap: float = 0.05  # m, wheels hang this far up when on outriggers
     # s, default physics step, 1/600 s (600 Hz; 60 steps per 0.1 s control period): the step at
     # which the full model, hydraulics included, meets its accuracy criteria against a tight
     # reference (integrator.py, tests/test_hydraulics_accuracy.py)
@@ -396,10 +395,18 @@ class CraneModel:
             raise ValueError(f"CraneModel.supports must be 4 outriggers then 4 wheels, got {kinds}")
         if len(self.grounds) != N_SUPPORTS:
             raise ValueError(f"CraneModel.grounds must hold {N_SUPPORTS} entries, got {len(self.grounds)}")
-        _positive("CraneModel", "wheel_gap", self.wheel_gap, allow_zero=True)
         dt = _positive("CraneModel", "dt", self.dt)
         if dt > 0.02:
             raise ValueError(f"CraneModel.dt must be <= 0.02 s, got {self.dt!r}")
+
+    @property
+    def wheel_gap(self) -> float:
+        """How far the wheels hang above the ground on outriggers, m: the lowest wheel contact
+        point's height above the lowest outrigger pad's in frame 6 (0.05 m on the reference
+        crane). Set by the support positions; there is no separate parameter."""
+        pads = min(s.position[2] for s in self.supports if s.kind == "outrigger")
+        wheels = min(s.position[2] for s in self.supports if s.kind == "wheel")
+        return wheels - pads
 
     def replace(self, **changes) -> CraneModel:
         """A copy with some fields changed (validated again)."""

@@ -151,7 +151,7 @@ class Simulator:
 
         swing q7 (rad), boom ``elevation`` above horizontal (rad; q8 = pi/2 + elevation),
         ``telescope`` q9 (m), ``rope`` q13 (m), ``payload`` (kg), support ``mode``
-        ("outriggers": wheels hang ``wheel_gap`` up; "wheels": outriggers retracted),
+        ("outriggers": wheels hang ``model.wheel_gap`` up; "wheels": outriggers retracted),
         ``grounds`` (8 Ground entries, default the model's), carrier heading ``yaw`` (rad).
         With ``settle`` the crane starts in static equilibrium: support deflections, bristle
         states and drive holding forces solved so nothing jumps at t = 0, the rope hanging
@@ -192,8 +192,10 @@ class Simulator:
         self.cfg[:] = 1.0
         if mode == "wheels":
             self.cfg[:4] = 0.0
-        # nominal pose: contact points at the ground
-        z0 = 1.85 if mode == "wheels" else 1.9
+        # nominal pose: the lowest engaged contact point at the ground (settling then finds the
+        # deflections); on outriggers the wheels hang ``model.wheel_gap`` up
+        kind = "wheel" if mode == "wheels" else "outrigger"
+        z0 = -min(s.position[2] for s in self.model.supports if s.kind == kind)
         R0 = _rot_z(math.pi / 2 + yaw)
         x[L.Q_POS] = (0.0, 0.0, z0)
         x[L.Q_QUAT] = _rot_to_quat(R0)
