@@ -115,3 +115,20 @@ def test_wheel_gap_follows_the_support_positions():
     m2 = m.replace(supports=tuple(lower))
     assert m2.wheel_gap == pytest.approx(0.03, abs=1e-12)
     np.testing.assert_allclose(front_wheel_gap(m2), gap - 0.02, atol=2e-4)
+
+
+def test_paper_base_coordinates_use_the_models_link_6_row():
+    """q1..q3 are the paper's virtual base chain's position, which ends with link 6's row
+    (``CraneGeometry.base_row``, d = 0.66 m): lengthening that row by 0.1 m moves (q1, q2, q3)
+    by 0.1 m and leaves the angles q4..q13."""
+    m = reference()
+    g = m.geometry
+    m2 = m.replace(geometry=dataclasses.replace(g, base_row=dataclasses.replace(g.base_row, d=g.base_row.d + 0.1)))
+    qs = []
+    for model in (m, m2):
+        sim = Simulator(model)
+        sim.reset(swing=1.0, elevation=math.radians(50), telescope=12.0, rope=3.0, payload=1000.0)
+        qs.append(sim.q)
+    dq = qs[1] - qs[0]
+    assert np.linalg.norm(dq[:3]) == pytest.approx(0.1, abs=1e-9)
+    np.testing.assert_allclose(dq[3:], 0.0, atol=1e-12)

@@ -163,7 +163,6 @@ class CraneGeometry:
     rows: tuple[DHRow, ...]
     bodies: tuple[Body, ...]
     base_row: DHRow
-    hook_mass: float = 790.0  # kg, Table 2 "clamming device"
     telescope_range: tuple[float, float] = (9.5, 19.0)  # m, q9 [assumed]
     elevation_range_deg: tuple[float, float] = (0.0, 78.0)  # boom elevation q8 - pi/2 [assumed]
     rope_range: tuple[float, float] = (1.0, 30.0)  # m, q13 [assumed]
@@ -185,7 +184,6 @@ class CraneGeometry:
         frames = sorted(b.frame for b in self.bodies)
         if frames != [6, 7, 8, 9, 13]:
             raise ValueError(f"CraneGeometry.bodies must be attached to frames 6, 7, 8, 9, 13, got {frames}")
-        _positive("CraneGeometry", "hook_mass", self.hook_mass)
         for name in ("telescope_range", "elevation_range_deg", "rope_range"):
             lo, hi = _vector("CraneGeometry", name, getattr(self, name), 2)
             if not lo < hi:
@@ -195,6 +193,12 @@ class CraneGeometry:
             k, c = _vector("CraneGeometry", name, getattr(self, name), 2)
             if k <= 0 or c < 0:
                 raise ValueError(f"CraneGeometry.{name} must be (k > 0, c >= 0), got {(k, c)}")
+
+    @property
+    def hook_mass(self) -> float:
+        """Mass of the hook block (Table 2's "clamming device", frame 13), kg: the frame-13
+        body's mass, not a separate parameter."""
+        return self.body(13).mass
 
     def body(self, frame: int) -> Body:
         for b in self.bodies:

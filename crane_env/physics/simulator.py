@@ -535,7 +535,8 @@ class Simulator:
         q12 = math.atan2(Rs[1, 0], Rs[0, 0])
         j = x[L.Q_JOINTS].copy()
         j[3:6] = (q10, q11, q12)
-        return np.concatenate([paper_base_coordinates(w.R[0], w.p[0]), j])
+        b6 = self.model.geometry.base_row  # link 6: the paper's virtual base chain's last row
+        return np.concatenate([paper_base_coordinates(w.R[0], w.p[0], d6=b6.d, a6=b6.a), j])
 
     @property
     def support_forces(self) -> np.ndarray:
