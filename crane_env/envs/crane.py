@@ -467,7 +467,7 @@ class CraneEnv(gym.Env):
         # overturned: tilted past the limit, or fallen onto the boom head at any tilt (a crane
         # whose boom head rests on the ground has tipped over, even when the boom props it up
         # below the limit)
-        boom_down = bool(self.sim.out[L.FN][L.IC_TIP] > 0.0)
+        boom_down = self.sim.tip_ground_force > 0.0
         overturned = bool(tilt > self.tilt_limit or boom_down)
         self._boom_down = boom_down
         success = False

@@ -43,11 +43,11 @@ reference (rtol 1e-9) is tested in tests/test_integrator.py and tests/test_hydra
 The step is set by the hydraulics: the winch drum (J / r^2 = 1.6 t) on its motor's oil columns
 (no leakage in the paper's model) rings at 12-17 Hz after a stop, lightly damped, and BDF2's
 relative phase error, about (omega dt)^2 / 3 (4-7 % at 5 ms, 0.5-1 % at 1/600 s over
-12-17 Hz), accumulates over the ringing. In a
-lift-swing-lower manoeuvre the chamber pressures are within 1.5 % of their peak and every
-actuator position within 0.3 mm at 1/600 s; at 5 ms they were 9.3 % and 3.3 mm (2.5 ms: 3.3 %,
-2 ms: 2.1 %), against the 2 % and 1 mm asked. The mechanics alone meets its criteria at 5 ms
-too (``Simulator(dt=0.005)`` is about 3x faster where the hydraulic transients do not matter).
+12-17 Hz), accumulates over the ringing. In a lift-swing-lower manoeuvre the chamber pressures
+are within 1.5 % of their peak and every actuator position within 0.3 mm at 1/600 s; at 5 ms
+they were 9.3 % and 3.3 mm (2.5 ms: 3.3 %, 2 ms: 2.1 %), against the 2 % and 1 mm asked. The
+mechanics alone meets its criteria at 5 ms too (``Simulator(dt=0.005)`` is about 3x faster where
+the hydraulic transients do not matter).
 
 ``derivatives`` evaluates the same equations as an ODE right-hand side (for scipy's
 ``solve_ivp`` reference solutions and the energy test).

@@ -408,9 +408,12 @@ class CraneModel:
         """How far the wheels hang above the ground on outriggers, m: the lowest wheel contact
         point's height above the lowest outrigger pad's in frame 6 (0.05 m on the reference
         crane). Set by the support positions; there is no separate parameter."""
-        pads = min(s.position[2] for s in self.supports if s.kind == "outrigger")
-        wheels = min(s.position[2] for s in self.supports if s.kind == "wheel")
-        return wheels - pads
+        return self.lowest_contact("wheel") - self.lowest_contact("outrigger")
+
+    def lowest_contact(self, kind: str) -> float:
+        """Height (frame 6 z, m) of the lowest contact point of the supports of ``kind``
+        ("outrigger" or "wheel")."""
+        return min(s.position[2] for s in self.supports if s.kind == kind)
 
     def replace(self, **changes) -> CraneModel:
         """A copy with some fields changed (validated again)."""

@@ -194,8 +194,7 @@ class Simulator:
             self.cfg[:4] = 0.0
         # nominal pose: the lowest engaged contact point at the ground (settling then finds the
         # deflections); on outriggers the wheels hang ``model.wheel_gap`` up
-        kind = "wheel" if mode == "wheels" else "outrigger"
-        z0 = -min(s.position[2] for s in self.model.supports if s.kind == kind)
+        z0 = -self.model.lowest_contact("wheel" if mode == "wheels" else "outrigger")
         R0 = _rot_z(math.pi / 2 + yaw)
         x[L.Q_POS] = (0.0, 0.0, z0)
         x[L.Q_QUAT] = _rot_to_quat(R0)
