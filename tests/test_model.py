@@ -50,8 +50,8 @@ def test_bad_parameters_raise_value_error_naming_the_field(make, field):
 def test_with_friction_and_ground_replace_validated_copies():
     m = reference()
     low = m.with_friction(0.08, 0.03, which="wheels")
-    assert low.supports[4].friction_x.mu_c == 0.03 and low.supports[0].friction_x.mu_c == 0.7
-    assert m.supports[4].friction_x.mu_c == 0.7  # original untouched (frozen)
+    assert low.supports[4].friction.mu_c == 0.03 and low.supports[0].friction.mu_c == 0.7
+    assert m.supports[4].friction.mu_c == 0.7  # original untouched (frozen)
     with pytest.raises(ValueError, match="mu_c"):
         m.with_friction(0.05, 0.1)
     f = m.with_ground(0, Ground.failing(3.0))

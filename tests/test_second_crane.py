@@ -75,8 +75,7 @@ def scaled_crane(base: CraneModel | None = None, length: float = 1.2, mass: floa
             k=s.k * M,
             c=s.c * M,
             pad_area=s.pad_area * L * L,
-            friction_x=s.friction_x,
-            friction_y=s.friction_y,
+            friction=s.friction,
         )
         for s in m.supports
     )

@@ -133,7 +133,7 @@ def test_sliding_crane_friction_equals_mu_of_v_times_normal_force():
     sim = Simulator(reference().with_friction(0.08, 0.03))
     sim.reset(payload=0.0, mode="wheels", elevation=10 * DEG, telescope=9.5, rope=2.0)
     sim.x[14:17] += sim.base_rotation.T @ np.array([0.0, 3.0, 0.0])  # 3 m/s along the carrier
-    lg = sim.model.supports[4].friction_x
+    lg = sim.model.supports[4].friction
     arr = np.array([lg.mu_s, lg.mu_c, lg.sigma_0, lg.sigma_1, lg.sigma_2, lg.v_s])
     for _ in range(10):
         sim.advance(0.2)
@@ -196,7 +196,10 @@ def test_sudden_slip_loses_the_momentum_of_the_reference_not_of_a_whole_step():
     """3 m/s put on a crane standing on its wheels (low friction): the bristles saturate within
     microseconds, so over the first 0.2 s the speed follows the Radau reference within 2 %; the
     step's friction takes the bristles' implicit (saturating) end-of-step value (an explicit
-    z + dt dz/dt would apply many times mu F_n for a whole step: 2.19 instead of 2.79 m/s)."""
+    z + dt dz/dt would apply many times mu F_n for a whole step: 2.19 instead of 2.79 m/s with
+    the unbounded law). The bristle force is bounded by mu_s F_n (contacts.bristle_force): the
+    sudden slip of relaxed bristles no longer adds the sigma_1 dz/dt impulse, about 0.07 m/s of
+    the 2.79 m/s the unbounded law gave."""
     from oracles import reference_solution as rs
 
     def start():
@@ -213,5 +216,5 @@ def test_sudden_slip_loses_the_momentum_of_the_reference_not_of_a_whole_step():
     v_ref = np.linalg.norm((probe.base_rotation @ probe.x[14:17])[:2])
     sim.advance(0.2)
     v = np.linalg.norm((sim.base_rotation @ sim.x[14:17])[:2])
-    assert v_ref == pytest.approx(2.79, abs=0.02)
+    assert v_ref == pytest.approx(2.86, abs=0.02)
     assert v == pytest.approx(v_ref, rel=0.02), (v, v_ref)

@@ -5,18 +5,38 @@ Symbols (SI):
 ==========  ==========================================================================
 delta       compression of a contact, y_i(t) - z_P (m); z_P the point's world height
 F_n         normal force, k delta + c (y_i' - z_P'), compression only: max(0, .) (eqs. 2-5)
-z           LuGre bristle deflection (m), dz/dt = v - sigma_0 |v| z / eta(v) (eq. 7)
+v           slip velocity of the contact point in the ground plane (world x, y), m/s
+z           LuGre bristle deflection, a vector in the ground plane (m):
+            dz/dt = v - sigma_0 |v| z / eta(|v|) (eq. 7 in its isotropic planar form)
 eta(v)      Stribeck function mu_c + (mu_s - mu_c) exp(-|v / v_s|^0.5) (eq. 8)
-F_f         friction on the crane, -(sigma_0 z + sigma_1 dz/dt + sigma_2 v) F_n (eq. 6)
+b           bristle force per unit normal force, sigma_0 z + sigma_1 dz/dt, bounded by mu_s:
+            |b| <= mu_s (see ``bristle_force``)
+F_f         friction on the crane, -(b + sigma_2 v) F_n (eq. 6)
 s           soil settlement, ds/dt = (compliance F_spring - s) / creep_time (Duhamel integral
             with the kernel compliance (1 - exp(-t / creep_time)))
 y_f         Weibull failure, -depth (1 - exp(-((t - t_f) / scale)^shape))
 ==========  ==========================================================================
 
-The force entering the creep integral is the spring part k delta of the contact force (so the
-settlement rate does not depend on itself through the damper); the ground under each support
-moves only vertically. A contact that opens (F_n = 0) lets its bristles relax to zero, with the
-time constant ``BRISTLE_RELAX_TIME``.
+Friction is the paper's LuGre law (eqs. 6-8) in its isotropic planar form: one bristle vector
+per contact, the slip speed |v| in eta and in the bristle's decay. The paper writes the law per
+axis, x and y apart; applied literally that makes the force depend on the direction of sliding
+in the world (up to sqrt(2) mu F_n at 45 degrees to the axes) and so on the carrier's heading.
+In the planar form it is the same in every direction, and in steady sliding along x (z = eta /
+sigma_0 along v, dz/dt = 0) it gives exactly the paper's per-axis values, F_f = -(eta(v) +
+sigma_2 v) F_n. ``Params.lugre`` keeps a row per axis; both hold the same law and the kernels
+read row 0.
+
+The bristle deflection never exceeds mu_s / sigma_0 (the law's own bound, Canudas de Wit et
+al. 1995, property 1), but the damping term sigma_1 dz/dt is not bounded: a contact that
+starts to slip from a relaxed bristle (a support landing while its pad slides, the bristles
+having relaxed in the air) would see sigma_1 |v| F_n, many times mu_s F_n (sigma_1 damps the
+pre-sliding micro-motion, where dz/dt is small; Olsson et al. 1998 let it fade with speed for
+the same reason). The bristle force b = sigma_0 z + sigma_1 dz/dt is therefore bounded by the
+static limit, |b| <= mu_s, the bound the law keeps on sigma_0 z itself, in the spirit of the
+elastoplastic variants (Dupont et al. 2002), where what the junction carries is limited by its
+breakaway strength. The bound changes nothing where it is not reached: not in steady sliding
+(|b| = eta(v) <= mu_s), not in pre-sliding below mu_s; a landing support's friction starts at
+most at mu_s F_n and follows the law from there as its bristles load.
 """
 
 from __future__ import annotations
@@ -84,12 +104,14 @@ def settlement_after(g, fs, s, dt):
 
 
 @njit
-def bristle_step(lg, z, v, eta, dt):
-    """Backward-Euler step of the bristle deflection (eq. 7) over dt at the point velocity v:
-    z+ = (z + dt v) / den, den = 1 + dt sigma_0 |v| / eta (unconditionally stable; saturates at
-    eta / sigma_0). Returns (z+, den)."""
-    den = 1.0 + dt * lg[2] * abs(v) / eta
-    return (z + dt * v) / den, den
+def bristle_step(lg, zx, zy, vx, vy, dt):
+    """Backward-Euler step of the planar bristle deflection (eq. 7) over dt at the slip
+    velocity v = (vx, vy): z+ = (z + dt v) / den, den = 1 + dt sigma_0 |v| / eta(|v|)
+    (unconditionally stable; |z+| saturates at eta / sigma_0). Returns (zx+, zy+, den, eta)."""
+    speed = math.hypot(vx, vy)
+    eta = stribeck(lg, speed)
+    den = 1.0 + dt * lg[2] * speed / eta
+    return (zx + dt * vx) / den, (zy + dt * vy) / den, den, eta
 
 
 @njit
@@ -119,15 +141,104 @@ def ground_surface(prm, x, i, t, Fspring):
 
 @njit
 def stribeck(lg, v):
-    """eta(v) of eq. 8 (dimensionless)."""
+    """eta(v) of eq. 8 at the slip speed |v| (dimensionless)."""
     return lg[1] + (lg[0] - lg[1]) * math.exp(-math.sqrt(abs(v) / lg[5]))
 
 
 @njit
 def lugre_rate(lg, z, v):
-    """dz/dt of eq. 7 (m/s) and eta(v)."""
+    """dz/dt of eq. 7 (m/s) and eta(v) for slip and bristle along one line (the planar law
+    ``lugre_rate_planar`` with both vectors on one axis)."""
     eta = stribeck(lg, v)
     return v - lg[2] * abs(v) * z / eta, eta
+
+
+@njit
+def lugre_rate_planar(lg, zx, zy, vx, vy):
+    """dz/dt of eq. 7 in its isotropic planar form, v - sigma_0 |v| z / eta(|v|) (m/s, world
+    x and y), and eta. Returns (dzx, dzy, eta)."""
+    speed = math.hypot(vx, vy)
+    eta = stribeck(lg, speed)
+    a = lg[2] * speed / eta
+    return vx - a * zx, vy - a * zy, eta
+
+
+@njit
+def bristle_force(lg, bx, by):
+    """The bristle force per unit normal force b = sigma_0 z + sigma_1 dz/dt bounded by the
+    static limit, |b| <= mu_s (the module's docstring). Returns (bx, by, scale), scale the
+    factor applied (1 where the bound is not reached)."""
+    nb = math.hypot(bx, by)
+    if nb > lg[0]:
+        k = lg[0] / nb
+        return bx * k, by * k, k
+    return bx, by, 1.0
+
+
+@njit
+def friction_force(lg, zx, zy, vx, vy, fn, dt):
+    """Friction force on the crane (N, world x, y) of a contact pressed with fn (N) slipping at
+    v = (vx, vy) with bristle z = (zx, zy), and its damping matrix C = -dF/dv (N s/m, 2 x 2
+    symmetric: c_xx, c_xy, c_yy).
+
+    dt = 0: the law at the state (eqs. 6-7, C not formed). dt > 0: the friction at the step's
+    end, with the bristles' backward-Euler value (as in ``update_bristles``) z+ = (z + dt v) /
+    (1 + dt sigma_0 |v| / eta), which saturates at eta / sigma_0 however large dt sigma_0 |v|
+    (an explicit z + dt dz/dt would not: a sudden slip would see a bristle force many times
+    mu F_n), the mean rate (z+ - z) / dt, and C from dz+/dv = dt (I - w u^T) / den
+    (w = sigma_0 z+ / eta, u = v / |v|, eta' neglected), of which the velocity system (solved
+    by Cholesky) takes the symmetric part, dt (I - (w u^T + u w^T) / 2) / den, positive
+    semi-definite for |w| <= 1 (w is scaled to |w| <= 1 where the step overshoots). Where the
+    bound |b| <= mu_s holds b at mu_s, C keeps only its part across b (the bounded force's
+    magnitude does not change with v)."""
+    s0 = lg[2]
+    s1 = lg[3]
+    s2 = lg[4]
+    if dt <= 0.0:
+        zdx, zdy, _ = lugre_rate_planar(lg, zx, zy, vx, vy)
+        bx, by, _ = bristle_force(lg, s0 * zx + s1 * zdx, s0 * zy + s1 * zdy)
+        return -(bx + s2 * vx) * fn, -(by + s2 * vy) * fn, 0.0, 0.0, 0.0
+    znx, zny, den, eta = bristle_step(lg, zx, zy, vx, vy, dt)
+    bx, by, k = bristle_force(lg, s0 * znx + s1 * (znx - zx) / dt, s0 * zny + s1 * (zny - zy) / dt)
+    # dz+/dv / dt = (I - w u^T) / den, w = sigma_0 z+ / eta; its symmetric part
+    # (I - (w u^T + u w^T) / 2) / den, positive semi-definite for |w| <= 1
+    speed = math.hypot(vx, vy)
+    gxx = gyy = 1.0 / den
+    gxy = 0.0
+    if speed > V_EPS:
+        ux = vx / speed
+        uy = vy / speed
+        wx = s0 * znx / eta
+        wy = s0 * zny / eta
+        nw = math.hypot(wx, wy)
+        if nw > 1.0:
+            wx /= nw
+            wy /= nw
+        gxx = (1.0 - wx * ux) / den
+        gxy = -0.5 * (wx * uy + wy * ux) / den
+        gyy = (1.0 - wy * uy) / den
+    a = (s0 * dt + s1) * fn
+    cxx = a * gxx
+    cxy = a * gxy
+    cyy = a * gyy
+    if k < 1.0:
+        # P C P, P = I - e e^T across the bounded force, scaled by mu_s / |b|
+        nb = math.hypot(bx, by)
+        ex = bx / nb
+        ey = by / nb
+        pxx = 1.0 - ex * ex
+        pxy = -ex * ey
+        pyy = 1.0 - ey * ey
+        # C P
+        m_xx = cxx * pxx + cxy * pxy
+        m_xy = cxx * pxy + cxy * pyy
+        m_yx = cxy * pxx + cyy * pxy
+        m_yy = cxy * pxy + cyy * pyy
+        cxx = k * (pxx * m_xx + pxy * m_yx)
+        cxy = k * (pxx * m_xy + pxy * m_yy)
+        cyy = k * (pxy * m_xy + pyy * m_yy)
+    c2 = s2 * fn
+    return -(bx + s2 * vx) * fn, -(by + s2 * vy) * fn, cxx + c2, cxy, cyy + c2
 
 
 @njit
@@ -197,40 +308,21 @@ def contact_forces(prm, x, cfg, t, w, out, dt, implicit, mask):
                 continue
             out[IFN + c] = fn
             fn_friction_only = False
-        # friction per axis (eqs. 6-8)
-        ftx = 0.0
-        fty = 0.0
-        for a in range(2):
-            lg = prm.lugre[c, a]
-            va = vx if a == 0 else vy
-            z = x[IZ + 2 * c + a]
-            zd, eta = lugre_rate(lg, z, va)
-            f = -(lg[2] * z + lg[3] * zd + lg[4] * va) * fn
-            if implicit and dt > 0.0:
-                # the friction at the step's end: the bristles' backward-Euler value (as in
-                # update_bristles) z+ = (z + dt v) / (1 + dt sigma_0 |v| / eta), which saturates
-                # at eta / sigma_0 however large dt sigma_0 |v| (an explicit z + dt dz/dt would
-                # not: a sudden slip would see a bristle force many times mu F_n), mean rate
-                # (z+ - z) / dt; and dz+/dv (eta' neglected)
-                zn, den = bristle_step(lg, z, va, eta, dt)
-                sg = 1.0 if va > 0 else -1.0 if va < 0 else 0.0
-                g = (1.0 - lg[2] * sg * zn / eta) / den  # dz+/dv / dt, in [0, 1]
-                if g < 0.0:
-                    g = 0.0
-                elif g > 1.0:
-                    g = 1.0
-                f = -(lg[2] * zn + lg[3] * (zn - z) / dt + lg[4] * va) * fn
-                dcoef = fn * ((lg[2] * dt + lg[3]) * g + lg[4])
-                for i in range(nv):
-                    Ja = J[a, i]
-                    if Ja == 0.0:
-                        continue
-                    for j in range(nv):
-                        w.D[i, j] += dcoef * Ja * J[a, j]
-            if a == 0:
-                ftx = f
-            else:
-                fty = f
+        # friction, the isotropic planar LuGre law (eqs. 6-8)
+        zx = x[IZ + 2 * c]
+        zy = x[IZ + 2 * c + 1]
+        ftx, fty, cxx, cxy, cyy = friction_force(prm.lugre[c, 0], zx, zy, vx, vy, fn, dt if implicit else 0.0)
+        if implicit and dt > 0.0:
+            # D += Jt^T C Jt, Jt the point Jacobian's x and y rows
+            for i in range(nv):
+                Jx = J[0, i]
+                Jy = J[1, i]
+                if Jx == 0.0 and Jy == 0.0:
+                    continue
+                ax = cxx * Jx + cxy * Jy
+                ay = cxy * Jx + cyy * Jy
+                for j in range(nv):
+                    w.D[i, j] += ax * J[0, j] + ay * J[1, j]
         out[IFT + 2 * c] = ftx
         out[IFT + 2 * c + 1] = fty
         if fn_friction_only:
@@ -296,25 +388,39 @@ def contact_active_set(prm, cfg, x, w, dt):
 
 @njit
 def update_bristles(prm, x, out, w, dt):
-    """Advance every bristle state z by dt with the implicit (unconditionally stable) update
-    z+ = (z + dt v) / (1 + dt sigma_0 |v| / eta(v)) at the new point velocity v (eq. 7), read
-    from the contact Jacobians of the step and the new generalized velocity in x.
+    """Advance every bristle vector z by dt with the implicit (unconditionally stable) update
+    z+ = (z + dt v) / (1 + dt sigma_0 |v| / eta(|v|)) at the new slip velocity v (eq. 7, planar
+    form), read from the contact Jacobians of the step and the new generalized velocity in x.
     Bristles of open contacts relax to zero with BRISTLE_RELAX_TIME.
     """
     decay = math.exp(-dt / BRISTLE_RELAX_TIME)
     for c in range(NC):
-        nv = 6 if c < NS else NV
-        for a in range(2):
-            iz = IZ + 2 * c + a
-            if out[IFN + c] > 0.0:
-                lg = prm.lugre[c, a]
-                va = 0.0
-                for i in range(nv):
-                    va += w.Jc[c, a, i] * x[IV + i]
-                eta = stribeck(lg, va)
-                x[iz], _ = bristle_step(lg, x[iz], va, eta, dt)
-            else:
-                x[iz] *= decay
+        iz = IZ + 2 * c
+        if out[IFN + c] > 0.0:
+            nv = 6 if c < NS else NV
+            vx = 0.0
+            vy = 0.0
+            for i in range(nv):
+                vx += w.Jc[c, 0, i] * x[IV + i]
+                vy += w.Jc[c, 1, i] * x[IV + i]
+            x[iz], x[iz + 1], _, _ = bristle_step(prm.lugre[c, 0], x[iz], x[iz + 1], vx, vy, dt)
+        else:
+            x[iz] *= decay
+            x[iz + 1] *= decay
+
+
+@njit
+def bristle_rates(prm, x, out, w, xdot):
+    """dz/dt of every bristle vector into xdot (the ODE form of ``update_bristles``): the
+    planar law at the contact point's slip velocity w.cvel for a closed contact, relaxation
+    with BRISTLE_RELAX_TIME for an open one (needs ``contact_forces`` at x first)."""
+    for c in range(NC):
+        iz = IZ + 2 * c
+        if out[IFN + c] > 0.0:
+            xdot[iz], xdot[iz + 1], _ = lugre_rate_planar(prm.lugre[c, 0], x[iz], x[iz + 1], w.cvel[c, 0], w.cvel[c, 1])
+        else:
+            xdot[iz] = -x[iz] / BRISTLE_RELAX_TIME
+            xdot[iz + 1] = -x[iz + 1] / BRISTLE_RELAX_TIME
 
 
 @njit

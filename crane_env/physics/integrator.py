@@ -59,11 +59,10 @@ import math
 
 from crane_env.physics._jit import njit
 from crane_env.physics.contacts import (
-    BRISTLE_RELAX_TIME,
+    bristle_rates,
     contact_active_set,
     contact_forces,
     contact_point,
-    lugre_rate,
     settlement_force,
     settlement_rate,
     update_bristles,
@@ -96,7 +95,6 @@ from crane_env.physics.state import (
     DRIVE_MODE,
     IEN,
     IEVT,
-    IFN,
     IGY,
     IHDT,
     IHP,
@@ -110,7 +108,6 @@ from crane_env.physics.state import (
     IS,
     ITF,
     IV,
-    IZ,
     NC,
     NS,
     NV,
@@ -548,14 +545,7 @@ def derivatives(prm, cfg, x, drive, w, out, xdot):
         xdot[7 + k] = v[6 + k]
     for i in range(NV):
         xdot[14 + i] = w.dv[i]
-    for c in range(NC):
-        for a in range(2):
-            iz = IZ + 2 * c + a
-            if out[IFN + c] > 0.0:
-                zd, _ = lugre_rate(prm.lugre[c, a], x[iz], w.cvel[c, a])
-                xdot[iz] = zd
-            else:
-                xdot[iz] = -x[iz] / BRISTLE_RELAX_TIME
+    bristle_rates(prm, x, out, w, xdot)
     for i in range(NS):
         g = prm.ground[i]
         if g[0] > 0.0:

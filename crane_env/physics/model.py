@@ -216,10 +216,13 @@ class CraneGeometry:
 # --------------------------------------------------------------------------- supports
 @dataclass(frozen=True)
 class LuGre:
-    """LuGre friction parameters for one axis of one contact (eqs. 6-8).
+    """LuGre friction parameters of one contact (eqs. 6-8), applied in the isotropic planar form
+    (one bristle vector, the slip speed |v|: the same law in every direction of the ground
+    plane; ``crane_env.physics.contacts``).
 
     mu_s, mu_c dimensionless; sigma_0 in 1/m, sigma_1 and sigma_2 in s/m (normalised by the
-    normal force, as in the paper's eq. 6); v_s in m/s.
+    normal force, as in the paper's eq. 6); v_s in m/s. The defaults are the paper's (Canudas de
+    Wit and Tsiotras' tyre values); the pre-sliding deflection at mu_s is mu_s / sigma_0.
     """
 
     mu_s: float = 0.9
@@ -240,7 +243,9 @@ class LuGre:
             raise ValueError(f"LuGre.mu_c must be > 0 (eta(v) must stay positive), got {self.mu_c!r}")
 
     def with_levels(self, mu_s: float, mu_c: float) -> LuGre:
-        """The same parameters with the friction levels (mu_s, mu_c) replaced."""
+        """The same parameters with the friction levels (mu_s, mu_c) replaced (the bristle
+        stiffness sigma_0, a contact stiffness, stays: the pre-sliding deflection at mu_s
+        scales with mu_s)."""
         return LuGre(**{**self.__dict__, "mu_s": mu_s, "mu_c": mu_c})
 
 
@@ -249,7 +254,8 @@ class Support:
     """A contact point rigidly fixed on the base (eqs. 2-5): an outrigger pad or a wheel.
 
     ``position`` in frame 6 (m); k in N/m, c in N s/m (vertical Kelvin-Voigt, compression only);
-    ``pad_area`` in m^2 (for the ground pressure); friction per axis x and y (ground plane).
+    ``pad_area`` in m^2 (for the ground pressure); ``friction`` the LuGre law of its contact
+    with the ground (isotropic in the ground plane).
     """
 
     name: str
@@ -259,8 +265,7 @@ class Support:
     k: float
     c: float
     pad_area: float
-    friction_x: LuGre = field(default_factory=LuGre)
-    friction_y: LuGre = field(default_factory=LuGre)
+    friction: LuGre = field(default_factory=LuGre)
 
     def __post_init__(self):
         owner = f"Support[{self.name}]"
@@ -272,10 +277,8 @@ class Support:
         _positive(owner, "pad_area", self.pad_area)
 
     def with_friction(self, mu_s: float, mu_c: float) -> Support:
-        """The same support with the friction levels (mu_s, mu_c) on both axes."""
-        fx = self.friction_x.with_levels(mu_s, mu_c)
-        fy = self.friction_y.with_levels(mu_s, mu_c)
-        return Support(**{**self.__dict__, "friction_x": fx, "friction_y": fy})
+        """The same support with the friction levels (mu_s, mu_c) (``LuGre.with_levels``)."""
+        return Support(**{**self.__dict__, "friction": self.friction.with_levels(mu_s, mu_c)})
 
 
 @dataclass(frozen=True)
@@ -355,7 +358,7 @@ class LoadContact:
     """Compression-only contact of the hook/load with the ground (so the load can be set down).
 
     k in N/m, c in N s/m, acting at the frame-13 origin against the plane z = 0; LuGre friction
-    in x and y. [beyond the paper; values assumed: stiff enough that 6 t sink about 3 cm]
+    in the ground plane. [beyond the paper; values assumed: stiff enough that 6 t sink about 3 cm]
     """
 
     k: float = 2.0e6
@@ -592,7 +595,7 @@ class Params(NamedTuple):
     body_inertia: np.ndarray  # (8, 3, 3) kg m^2 about CoG, own frame axes
     sup_pos: np.ndarray  # (8, 3) m, in frame 6
     sup_kc: np.ndarray  # (10, 2) k N/m, c N s/m; row 8 = load contact, row 9 = boom tip
-    lugre: np.ndarray  # (10, 2, 6) mu_s, mu_c, sigma_0, sigma_1, sigma_2, v_s per axis x, y
+    lugre: np.ndarray  # (10, 2, 6) mu_s, mu_c, sigma_0, sigma_1, sigma_2, v_s; rows x, y alike (isotropic)
     ground: np.ndarray  # (8, 8) compliance, creep_time, t_fail, depth, scale, shape, p_max, area
     gravity: np.ndarray  # (3,) m/s^2, world
     servo: np.ndarray  # (4, 2) kp, kd of the ideal drive on q7, q8, q9, q13
@@ -623,8 +626,7 @@ def pack(model: CraneModel) -> Params:
     lugre = np.zeros((10, 2, 6))
     for i, s in enumerate(model.supports):
         kc[i] = (s.k, s.c)
-        lugre[i, 0] = _lugre_row(s.friction_x)
-        lugre[i, 1] = _lugre_row(s.friction_y)
+        lugre[i, 0] = lugre[i, 1] = _lugre_row(s.friction)
     kc[8] = (model.load_contact.k, model.load_contact.c)
     lugre[8, 0] = lugre[8, 1] = _lugre_row(model.load_contact.friction)
     kc[9] = (model.tip_contact.k, model.tip_contact.c)

@@ -72,7 +72,7 @@ def settle(sim: Simulator) -> bool:
     whether it converged.
 
     Friction holds any horizontal load (site slope): the bristles are set to the common
-    deflection z = H / (sigma_0 sum F_n) that carries it.
+    deflection vector z = H / sum(sigma_0 F_n) over the loaded supports that carries it.
     """
     x = sim.x
     kinematics(sim.params, x[L.Q], sim.work)
@@ -127,14 +127,18 @@ def settle(sim: Simulator) -> bool:
             raise RuntimeError("settle: the crane touches no support")
         if np.all(np.abs(Hh) < 1e-9 * mg):
             break
+        # the base stands still, so every loaded support's bristle vector is the same z and the
+        # friction sum_i sigma_0,i F_n,i z carries H (isotropic law: the bound is on |z|)
         z = x[L.Z].reshape(L.NC, 2)
+        loaded = fn > 0
+        stiff = float(np.sum(lg[:N_SUPPORTS, 0, 2] * fn * loaded))
         for i in range(N_SUPPORTS):
-            if fn[i] > 0:
-                z[i] += Hh / (lg[i, :, 2] * tot)
-                if np.any(np.abs(z[i]) > lg[i, :, 0] / lg[i, :, 2]):
+            if loaded[i]:
+                z[i] += Hh / stiff
+                if np.linalg.norm(z[i]) > lg[i, 0, 0] / lg[i, 0, 2]:
                     raise ValueError(
                         "settle: the site slope needs more friction than mu_s can give "
-                        f"(bristle {z[i]} m > mu_s / sigma_0); the crane would slide"
+                        f"(|bristle| {np.linalg.norm(z[i])} m > mu_s / sigma_0); the crane would slide"
                     )
             else:
                 z[i] = 0.0
