@@ -248,6 +248,18 @@ class LuGre:
         scales with mu_s)."""
         return LuGre(**{**self.__dict__, "mu_s": mu_s, "mu_c": mu_c})
 
+    @staticmethod
+    def pad(mu_s: float = 0.9, mu_c: float = 0.7, deflection: float = 1.0e-3) -> LuGre:
+        """An outrigger pad, steel on ground [assumed, reference sheet]: bristles stiff enough
+        that the pre-sliding deflection at mu_s is ``deflection`` (m), sigma_0 = mu_s /
+        deflection, and sigma_1 scaled to keep the paper's bristle damping ratio
+        (zeta = sigma_1 sqrt(g) / (2 sqrt(sigma_0)) for a mass on its own friction: sigma_1
+        proportional to sqrt(sigma_0)); sigma_2 and v_s the paper's."""
+        tyre = LuGre()
+        sigma_0 = mu_s / deflection
+        sigma_1 = tyre.sigma_1 * math.sqrt(sigma_0 / tyre.sigma_0)
+        return LuGre(mu_s=mu_s, mu_c=mu_c, sigma_0=sigma_0, sigma_1=sigma_1, sigma_2=tyre.sigma_2, v_s=tyre.v_s)
+
 
 @dataclass(frozen=True)
 class Support:
@@ -555,6 +567,9 @@ def reference() -> CraneModel:
     out_k, out_c, wh_k, wh_c = 20.0e6, 2.55e6, 17.5e5, 7.5e4  # [paper]
     pad = 0.5 * 0.5  # m^2 outrigger pontoon [assumed]
     tyre = 0.3 * 0.4  # m^2 tyre patch [assumed]
+    # LuGre: the tyres the paper's values; the pads steel on ground, about 1 mm of pre-sliding
+    # deflection at mu_s (sigma_0 = 900 1/m, sigma_1 = 23.5 s/m) [assumed, reference sheet]
+    pad_friction, tyre_friction = LuGre.pad(), LuGre()
     positions = (  # supports a..h (SUPPORT_LABELS)
         ("outrigger", (2.4, 3.0, -1.9)),
         ("outrigger", (2.4, -3.0, -1.9)),
@@ -574,6 +589,7 @@ def reference() -> CraneModel:
             k=out_k if kind == "outrigger" else wh_k,
             c=out_c if kind == "outrigger" else wh_c,
             pad_area=pad if kind == "outrigger" else tyre,
+            friction=pad_friction if kind == "outrigger" else tyre_friction,
         )
         for i, (kind, pos) in enumerate(positions)
     )
