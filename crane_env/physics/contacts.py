@@ -108,7 +108,7 @@ def bristle_step(lg, zx, zy, vx, vy, dt):
     """Backward-Euler step of the planar bristle deflection (eq. 7) over dt at the slip
     velocity v = (vx, vy): z+ = (z + dt v) / den, den = 1 + dt sigma_0 |v| / eta(|v|)
     (unconditionally stable; |z+| saturates at eta / sigma_0). Returns (zx+, zy+, den, eta)."""
-    speed = math.hypot(vx, vy)
+    speed = math.sqrt(vx * vx + vy * vy)
     eta = stribeck(lg, speed)
     den = 1.0 + dt * lg[2] * speed / eta
     return (zx + dt * vx) / den, (zy + dt * vy) / den, den, eta
@@ -157,7 +157,7 @@ def lugre_rate(lg, z, v):
 def lugre_rate_planar(lg, zx, zy, vx, vy):
     """dz/dt of eq. 7 in its isotropic planar form, v - sigma_0 |v| z / eta(|v|) (m/s, world
     x and y), and eta. Returns (dzx, dzy, eta)."""
-    speed = math.hypot(vx, vy)
+    speed = math.sqrt(vx * vx + vy * vy)
     eta = stribeck(lg, speed)
     a = lg[2] * speed / eta
     return vx - a * zx, vy - a * zy, eta
@@ -168,9 +168,9 @@ def bristle_force(lg, bx, by):
     """The bristle force per unit normal force b = sigma_0 z + sigma_1 dz/dt bounded by the
     static limit, |b| <= mu_s (the module's docstring). Returns (bx, by, scale), scale the
     factor applied (1 where the bound is not reached)."""
-    nb = math.hypot(bx, by)
-    if nb > lg[0]:
-        k = lg[0] / nb
+    nb2 = bx * bx + by * by
+    if nb2 > lg[0] * lg[0]:
+        k = lg[0] / math.sqrt(nb2)
         return bx * k, by * k, k
     return bx, by, 1.0
 
@@ -198,32 +198,38 @@ def friction_force(lg, zx, zy, vx, vy, fn, dt):
         zdx, zdy, _ = lugre_rate_planar(lg, zx, zy, vx, vy)
         bx, by, _ = bristle_force(lg, s0 * zx + s1 * zdx, s0 * zy + s1 * zdy)
         return -(bx + s2 * vx) * fn, -(by + s2 * vy) * fn, 0.0, 0.0, 0.0
-    znx, zny, den, eta = bristle_step(lg, zx, zy, vx, vy, dt)
+    # the bristles' backward-Euler step (``bristle_step``, inline)
+    speed = math.sqrt(vx * vx + vy * vy)
+    eta = stribeck(lg, speed)
+    den = 1.0 + dt * s0 * speed / eta
+    znx = (zx + dt * vx) / den
+    zny = (zy + dt * vy) / den
     bx, by, k = bristle_force(lg, s0 * znx + s1 * (znx - zx) / dt, s0 * zny + s1 * (zny - zy) / dt)
     # dz+/dv / dt = (I - w u^T) / den, w = sigma_0 z+ / eta; its symmetric part
     # (I - (w u^T + u w^T) / 2) / den, positive semi-definite for |w| <= 1
-    speed = math.hypot(vx, vy)
-    gxx = gyy = 1.0 / den
+    rden = 1.0 / den
+    gxx = gyy = rden
     gxy = 0.0
     if speed > V_EPS:
         ux = vx / speed
         uy = vy / speed
         wx = s0 * znx / eta
         wy = s0 * zny / eta
-        nw = math.hypot(wx, wy)
-        if nw > 1.0:
+        nw2 = wx * wx + wy * wy
+        if nw2 > 1.0:
+            nw = math.sqrt(nw2)
             wx /= nw
             wy /= nw
-        gxx = (1.0 - wx * ux) / den
-        gxy = -0.5 * (wx * uy + wy * ux) / den
-        gyy = (1.0 - wy * uy) / den
+        gxx = (1.0 - wx * ux) * rden
+        gxy = -0.5 * (wx * uy + wy * ux) * rden
+        gyy = (1.0 - wy * uy) * rden
     a = (s0 * dt + s1) * fn
     cxx = a * gxx
     cxy = a * gxy
     cyy = a * gyy
     if k < 1.0:
         # P C P, P = I - e e^T across the bounded force, scaled by mu_s / |b|
-        nb = math.hypot(bx, by)
+        nb = math.sqrt(bx * bx + by * by)
         ex = bx / nb
         ey = by / nb
         pxx = 1.0 - ex * ex
