@@ -217,10 +217,13 @@ class CraneGeometry:
 # --------------------------------------------------------------------------- supports
 @dataclass(frozen=True)
 class LuGre:
-    """LuGre friction parameters for one axis of one contact (eqs. 6-8).
+    """LuGre friction parameters of one contact (eqs. 6-8), applied in the isotropic planar form
+    (one bristle vector, the slip speed |v|: the same law in every direction of the ground
+    plane; ``crane_env.physics.contacts``).
 
     mu_s, mu_c dimensionless; sigma_0 in 1/m, sigma_1 and sigma_2 in s/m (normalised by the
-    normal force, as in the paper's eq. 6); v_s in m/s.
+    normal force, as in the paper's eq. 6); v_s in m/s. The defaults are the paper's (Canudas de
+    Wit and Tsiotras' tyre values); the pre-sliding deflection at mu_s is mu_s / sigma_0.
     """
 
     mu_s: float = 0.9
@@ -241,8 +244,22 @@ class LuGre:
             raise ValueError(f"LuGre.mu_c must be > 0 (eta(v) must stay positive), got {self.mu_c!r}")
 
     def with_levels(self, mu_s: float, mu_c: float) -> LuGre:
-        """The same parameters with the friction levels (mu_s, mu_c) replaced."""
+        """The same parameters with the friction levels (mu_s, mu_c) replaced (the bristle
+        stiffness sigma_0, a contact stiffness, stays: the pre-sliding deflection at mu_s
+        scales with mu_s)."""
         return LuGre(**{**self.__dict__, "mu_s": mu_s, "mu_c": mu_c})
+
+    @staticmethod
+    def pad(mu_s: float = 0.9, mu_c: float = 0.7, deflection: float = 1.0e-3) -> LuGre:
+        """An outrigger pad, steel on ground [assumed, reference sheet]: bristles stiff enough
+        that the pre-sliding deflection at mu_s is ``deflection`` (m), sigma_0 = mu_s /
+        deflection, and sigma_1 scaled to keep the paper's bristle damping ratio
+        (zeta = sigma_1 sqrt(g) / (2 sqrt(sigma_0)) for a mass on its own friction: sigma_1
+        proportional to sqrt(sigma_0)); sigma_2 and v_s the paper's."""
+        tyre = LuGre()
+        sigma_0 = mu_s / deflection
+        sigma_1 = tyre.sigma_1 * math.sqrt(sigma_0 / tyre.sigma_0)
+        return LuGre(mu_s=mu_s, mu_c=mu_c, sigma_0=sigma_0, sigma_1=sigma_1, sigma_2=tyre.sigma_2, v_s=tyre.v_s)
 
 
 @dataclass(frozen=True)
@@ -250,7 +267,8 @@ class Support:
     """A contact point rigidly fixed on the base (eqs. 2-5): an outrigger pad or a wheel.
 
     ``position`` in frame 6 (m); k in N/m, c in N s/m (vertical Kelvin-Voigt, compression only);
-    ``pad_area`` in m^2 (for the ground pressure); friction per axis x and y (ground plane).
+    ``pad_area`` in m^2 (for the ground pressure); ``friction`` the LuGre law of its contact
+    with the ground (isotropic in the ground plane).
     """
 
     name: str
@@ -260,8 +278,7 @@ class Support:
     k: float
     c: float
     pad_area: float
-    friction_x: LuGre = field(default_factory=LuGre)
-    friction_y: LuGre = field(default_factory=LuGre)
+    friction: LuGre = field(default_factory=LuGre)
 
     def __post_init__(self):
         owner = f"Support[{self.name}]"
@@ -273,10 +290,8 @@ class Support:
         _positive(owner, "pad_area", self.pad_area)
 
     def with_friction(self, mu_s: float, mu_c: float) -> Support:
-        """The same support with the friction levels (mu_s, mu_c) on both axes."""
-        fx = self.friction_x.with_levels(mu_s, mu_c)
-        fy = self.friction_y.with_levels(mu_s, mu_c)
-        return Support(**{**self.__dict__, "friction_x": fx, "friction_y": fy})
+        """The same support with the friction levels (mu_s, mu_c) (``LuGre.with_levels``)."""
+        return Support(**{**self.__dict__, "friction": self.friction.with_levels(mu_s, mu_c)})
 
 
 @dataclass(frozen=True)
@@ -356,7 +371,7 @@ class LoadContact:
     """Compression-only contact of the hook/load with the ground (so the load can be set down).
 
     k in N/m, c in N s/m, acting at the frame-13 origin against the plane z = 0; LuGre friction
-    in x and y. [beyond the paper; values assumed: stiff enough that 6 t sink about 3 cm]
+    in the ground plane. [beyond the paper; values assumed: stiff enough that 6 t sink about 3 cm]
     """
 
     k: float = 2.0e6
@@ -553,6 +568,9 @@ def reference() -> CraneModel:
     out_k, out_c, wh_k, wh_c = 20.0e6, 2.55e6, 17.5e5, 7.5e4  # [paper]
     pad = 0.5 * 0.5  # m^2 outrigger pontoon [assumed]
     tyre = 0.3 * 0.4  # m^2 tyre patch [assumed]
+    # LuGre: the tyres the paper's values; the pads steel on ground, about 1 mm of pre-sliding
+    # deflection at mu_s (sigma_0 = 900 1/m, sigma_1 = 23.5 s/m) [assumed, reference sheet]
+    pad_friction, tyre_friction = LuGre.pad(), LuGre()
     positions = (  # supports a..h (SUPPORT_LABELS)
         ("outrigger", (2.4, 3.0, -1.9)),
         ("outrigger", (2.4, -3.0, -1.9)),
@@ -572,6 +590,7 @@ def reference() -> CraneModel:
             k=out_k if kind == "outrigger" else wh_k,
             c=out_c if kind == "outrigger" else wh_c,
             pad_area=pad if kind == "outrigger" else tyre,
+            friction=pad_friction if kind == "outrigger" else tyre_friction,
         )
         for i, (kind, pos) in enumerate(positions)
     )
@@ -593,7 +612,7 @@ class Params(NamedTuple):
     body_inertia: np.ndarray  # (8, 3, 3) kg m^2 about CoG, own frame axes
     sup_pos: np.ndarray  # (8, 3) m, in frame 6
     sup_kc: np.ndarray  # (10, 2) k N/m, c N s/m; row 8 = load contact, row 9 = boom tip
-    lugre: np.ndarray  # (10, 2, 6) mu_s, mu_c, sigma_0, sigma_1, sigma_2, v_s per axis x, y
+    lugre: np.ndarray  # (10, 2, 6) mu_s, mu_c, sigma_0, sigma_1, sigma_2, v_s; rows x, y alike (isotropic)
     ground: np.ndarray  # (8, 8) compliance, creep_time, t_fail, depth, scale, shape, p_max, area
     gravity: np.ndarray  # (3,) m/s^2, world
     servo: np.ndarray  # (4, 2) kp, kd of the ideal drive on q7, q8, q9, q13
@@ -624,8 +643,7 @@ def pack(model: CraneModel) -> Params:
     lugre = np.zeros((10, 2, 6))
     for i, s in enumerate(model.supports):
         kc[i] = (s.k, s.c)
-        lugre[i, 0] = _lugre_row(s.friction_x)
-        lugre[i, 1] = _lugre_row(s.friction_y)
+        lugre[i, 0] = lugre[i, 1] = _lugre_row(s.friction)
     kc[8] = (model.load_contact.k, model.load_contact.c)
     lugre[8, 0] = lugre[8, 1] = _lugre_row(model.load_contact.friction)
     kc[9] = (model.tip_contact.k, model.tip_contact.c)
