@@ -11,24 +11,30 @@ from crane_env.physics.buffers import PARAM_SHAPES, WORK_SHAPES, flat_params, fl
 from crane_env.physics.model import pack, reference
 
 STATE = dict(
-    IQ=0, IV=14, IZ=27, IS=47, ITF=55, IT=63, IPAY=64, IXSP=65, IPCH=69, IQP=77, ILD=78, ILDD=79, IPS=80, IEN=84,
-    IEVT=88, IHV=89, IHQ=103, IHP=117, IHDT=125, IVV=126, NX=134, NQ=14, NV=13, NVE=14,
+    IQ=0, IV=14, IZ=27, IS=89, ITF=97, IT=105, IPAY=106, IXSP=107, IPCH=111, IQP=119, ILD=120, ILDD=121, IPS=122,
+    IEN=126, IEVT=130, IHV=131, IHQ=145, IHP=159, IHDT=167, IVV=168, NX=176, NQ=14, NV=13, NVE=14,
 )  # fmt: skip
 STATE_SLICES = dict(
     Q=(0, 14), Q_POS=(0, 3), Q_QUAT=(3, 7), Q_JOINTS=(7, 14), V=(14, 27), V_LIN=(14, 17), V_ANG=(17, 20),
-    V_JOINTS=(20, 27), Z=(27, 47), S=(47, 55), TF=(55, 63), XSP=(65, 69), PCH=(69, 77), PS=(80, 84), EN=(84, 88),
-    HIST_V=(89, 103), HIST_Q=(103, 117), HIST_P=(117, 125), VV=(126, 134),
+    V_JOINTS=(20, 27), Z=(27, 89), S=(89, 97), TF=(97, 105), XSP=(107, 111), PCH=(111, 119), PS=(122, 126),
+    EN=(126, 130), HIST_V=(131, 145), HIST_Q=(145, 159), HIST_P=(159, 167), VV=(168, 176),
 )  # fmt: skip
-STATE_INDICES = dict(T=63, PAYLOAD=64, QP=77, LD=78, LDD=79, EVENT_STEPS=88, HIST_DT=125)
+STATE_INDICES = dict(T=105, PAYLOAD=106, QP=119, LD=120, LDD=121, EVENT_STEPS=130, HIST_DT=167)
+# the contacts: 8 supports, the load, the boom tip, the hull (carrier 8, superstructure 8, boom 3, telescope 2)
+CONTACTS = dict(
+    NC=31, NS=8, IC_LOAD=8, IC_TIP=9, IC_CARRIER=10, IC_CABIN=18, IC_BOOM=26, IC_TELESCOPE=29, IC_HULL=10, NHULL=21,
+    NHG=4,
+)  # fmt: skip
 DRIVE = dict(DRIVE_MODE=0, DRIVE_T0=1, ND=14)
 DRIVE_SLICES = dict(DRIVE_QREF=(2, 6), DRIVE_QDREF=(6, 10), DRIVE_TAUFF=(10, 14), DRIVE_VOLTAGE=(2, 6))
 OUT = dict(
-    IFN=0, IFT=10, IROPE=30, ITAU=31, IGY=35, ISTATUS=43, IHPS=44, IHQI=48, IHQO=52, IHQE=56, IHX=60, IHXD=64,
-    IHPUMPQ=68, IHPSUM=69, IHPOWER=70, NOUT=71, ROPE_TENSION=30, STATUS=43, H_PUMPQ=68, H_PSUM=69, H_POWER=70,
+    IFN=0, IFT=31, IROPE=93, ITAU=94, IGY=98, ISTATUS=106, IHPS=107, IHQI=111, IHQO=115, IHQE=119, IHX=123,
+    IHXD=127, IHPUMPQ=131, IHPSUM=132, IHPOWER=133, NOUT=134, ROPE_TENSION=93, STATUS=106, H_PUMPQ=131, H_PSUM=132,
+    H_POWER=133,
 )  # fmt: skip
 OUT_SLICES = dict(
-    FN=(0, 10), FT=(10, 30), TAU_DRIVE=(31, 35), GROUND_Y=(35, 43), H_PS=(44, 48), H_QI=(48, 52), H_QO=(52, 56),
-    H_QE=(56, 60), H_X=(60, 64), H_XD=(64, 68),
+    FN=(0, 31), FT=(31, 93), TAU_DRIVE=(94, 98), GROUND_Y=(98, 106), H_PS=(107, 111), H_QI=(111, 115),
+    H_QO=(115, 119), H_QE=(119, 123), H_X=(123, 127), H_XD=(127, 131),
 )  # fmt: skip
 HYD = dict(
     H_QMAX=0, H_TAUP=1, H_PREL=2, H_PPORT=3, H_KREL=4, H_PE=5, H_BETA=6, H_K=7, H_DRUM_M=8, H_DRUM_R=9, H_ROPE_K=10,
@@ -39,7 +45,9 @@ HYD = dict(
 )  # fmt: skip
 
 
-@pytest.mark.parametrize("module, expected", [(L, STATE), (L, STATE_INDICES), (L, DRIVE), (L, OUT), (HM, HYD)])
+@pytest.mark.parametrize(
+    "module, expected", [(L, STATE), (L, STATE_INDICES), (L, CONTACTS), (L, DRIVE), (L, OUT), (HM, HYD)]
+)
 def test_integer_offsets_keep_their_values(module, expected):
     for name, value in expected.items():
         got = getattr(module, name)

@@ -21,7 +21,15 @@ from crane_env.envs.sampler import PREROLL, ScenarioSampler
 from crane_env.envs.scenario import RewardWeights, Scenario, ScenarioRanges
 from crane_env.envs.tasks import TASKS, Task
 from crane_env.physics import Simulator, reference
-from crane_env.physics.measures import M_MARGIN, M_NORMAL_FORCE, M_SWAY, M_TILT, M_TIP_GROUND_FORCE, M_YAW
+from crane_env.physics.measures import (
+    M_HULL_GROUND_FORCE,
+    M_MARGIN,
+    M_NORMAL_FORCE,
+    M_SWAY,
+    M_TILT,
+    M_TIP_GROUND_FORCE,
+    M_YAW,
+)
 from crane_env.physics.model import N_SUPPORTS, SUPPORT_NAMES, CraneModel
 
 #: simulator status codes -> info["sim_error"]
@@ -322,10 +330,10 @@ class CraneEnv(gym.Env):
                 self._last_obs = obs
         m = sim.measures
         tilt = float(m[M_TILT])
-        # overturned: tilted past the limit, or fallen onto the boom head at any tilt (a crane
-        # whose boom head rests on the ground has tipped over, even when the boom props it up
-        # below the limit)
-        boom_down = bool(m[M_TIP_GROUND_FORCE] > 0.0)
+        # overturned: tilted past the limit, or fallen onto the boom head, the boom's length, the
+        # superstructure or the carrier's corners at any tilt (a crane that rests on them has
+        # tipped over, even when they prop it up below the limit)
+        boom_down = bool(m[M_TIP_GROUND_FORCE] > 0.0 or m[M_HULL_GROUND_FORCE] > 0.0)
         overturned = bool(tilt > self.tilt_limit or boom_down)
         self._boom_down = boom_down
         terms, success = self.task.evaluate(a, tilt, overturned, released_now)

@@ -17,7 +17,7 @@ import numpy as np
 from crane_env.physics.dynamics import Work
 from crane_env.physics.hydraulics import NH
 from crane_env.physics.model import Params
-from crane_env.physics.state import NB, NC, NCOUNT, NV, NVE, NX, layout
+from crane_env.physics.state import NB, NC, NCOUNT, NHG, NHULL, NV, NVE, NX, layout
 
 PARAM_SHAPES = (
     ("dh", (7, 5)),
@@ -33,6 +33,8 @@ PARAM_SHAPES = (
     ("servo", (4, 2)),
     ("hyd", (NH,)),
     ("limits", (3, 5)),
+    ("hull_pos", (NHULL, 3)),
+    ("hull_box", (NHG, 6)),
 )
 WORK_SHAPES = (
     ("R", (NB, 3, 3)),

@@ -25,31 +25,96 @@ import math
 
 from crane_env.physics._jit import njit
 from crane_env.physics.dynamics import body_point, point_jacobian
-from crane_env.physics.state import IB_HOOK, IB_TIP, IC_LOAD, IFN, IFT, IGY, IS, ITF, IV, IZ, NC, NS, NV
+from crane_env.physics.state import (
+    HULL_BODY,
+    HULL_FIRST,
+    IB_HOOK,
+    IB_TIP,
+    IC_BOOM,
+    IC_CABIN,
+    IC_HULL,
+    IC_LOAD,
+    IC_TELESCOPE,
+    IC_TIP,
+    IFN,
+    IFT,
+    IGY,
+    IS,
+    ITF,
+    IV,
+    IZ,
+    NC,
+    NS,
+    NV,
+)
 
 #: time constant (s) with which bristles of an open contact relax to zero
 BRISTLE_RELAX_TIME = 1.0e-3
 #: |v| below which the Stribeck function's derivative is not used (m/s)
 V_EPS = 1.0e-9
+#: height above the ground (m) beyond which a contact cannot close within a step: its state is
+#: not predicted (``contact_active_set``), and a hull group wholly above it is skipped
+#: (``contact_forces``)
+FAR_GAP = 0.1
+
+
+@njit
+def hull_group(c):
+    """The hull group (0 carrier, 1 superstructure, 2 boom, 3 telescope) of hull contact c."""
+    if c < IC_CABIN:
+        return 0
+    if c < IC_BOOM:
+        return 1
+    if c < IC_TELESCOPE:
+        return 2
+    return 3
 
 
 @njit
 def contact_body(c):
-    """The body that carries contact c: the base (supports), the hook (frame 13, the load
-    contact) or the boom tip (frame 9)."""
+    """The body that carries contact c: the base (supports, carrier corners), the hook (frame
+    13, the load contact), the boom tip (frame 9), or the hull group's body."""
     if c < NS:
         return 0
-    return IB_HOOK if c == IC_LOAD else IB_TIP
+    if c == IC_LOAD:
+        return IB_HOOK
+    if c == IC_TIP:
+        return IB_TIP
+    return HULL_BODY[hull_group(c)]
 
 
 @njit
 def contact_point(prm, w, c):
     """World position of contact c (m): a support's pad p_0 + R_0 r_i, the hook's or the boom
-    tip's frame origin (needs ``kinematics``)."""
+    tip's frame origin, a hull point p_b + R_b r (needs ``kinematics``)."""
     if c < NS:
         return body_point(w, 0, prm.sup_pos[c])
+    if c >= IC_HULL:
+        return body_point(w, contact_body(c), prm.hull_pos[c - IC_HULL])
     b = contact_body(c)
     return w.p[b, 0], w.p[b, 1], w.p[b, 2]
+
+
+@njit
+def hull_lowest(prm, w, g):
+    """Height (m) of the lowest corner of hull group g's bounding box (``Params.hull_box``):
+    p_z + R[2, :] centre - sum_k |R[2, k]| half_k, a bound from below on every point of the
+    group, at the cost of one point (needs ``kinematics``)."""
+    b = HULL_BODY[g]
+    R = w.R[b]
+    hb = prm.hull_box[g]
+    z = w.p[b, 2]
+    for k in range(3):
+        z += R[2, k] * hb[k] - abs(R[2, k]) * hb[3 + k]
+    return z
+
+
+@njit
+def contact_positions(prm, w, pos):
+    """World position of every contact into pos (NC, 3), m (needs ``kinematics``; w.cpos may
+    hold stale points of hull contacts that ``contact_forces`` skipped)."""
+    for c in range(NC):
+        pos[c, 0], pos[c, 1], pos[c, 2] = contact_point(prm, w, c)
 
 
 @njit
@@ -132,23 +197,36 @@ def lugre_rate(lg, z, v):
 
 @njit
 def contact_forces(prm, x, cfg, t, w, out, dt, implicit, mask):
-    """All ten contacts at state x, time t: forces into ``out``, generalized force into w.Qc.
+    """All NC contacts at state x, time t: forces into ``out``, generalized force into w.Qc.
 
     With ``implicit`` the contacts' linearisation is added to w.D (= -dF/dv) and w.K
     (= -dF/dq) for the integrator, and the friction force already includes the predicted
-    bristle increment -sigma_0 dt dz/dt F_n (see integrator.py). ``cfg`` (10,) holds 1.0 for an
+    bristle increment -sigma_0 dt dz/dt F_n (see integrator.py). ``cfg`` (NC,) holds 1.0 for an
     engaged contact and 0.0 for a retracted one (outriggers in wheel mode).
-    ``mask`` (10,) sets each contact's state for this evaluation: -1 by geometry (closed while
+    ``mask`` (NC,) sets each contact's state for this evaluation: -1 by geometry (closed while
     compressed with a positive force), 1 closed (the Kelvin-Voigt law is linearised even at a
     small gap, for a contact that closes during the step), 0 open. The compression and the
-    ground rate go to w.gap for ``contact_active_set``. Needs ``kinematics`` first.
+    ground rate go to w.gap for ``contact_active_set``. A hull group (``Params.hull_box``) whose
+    lowest box corner is more than FAR_GAP above the ground is skipped before any work (its
+    w.cpos are not updated: ``contact_positions``). Needs ``kinematics`` first.
     """
     v = x[IV : IV + 13]
+    low = 0.0  # the present hull group's lowest height (hull contacts)
     for c in range(NC):
         J = w.Jc[c]
         out[IFN + c] = 0.0
         out[IFT + 2 * c] = 0.0
         out[IFT + 2 * c + 1] = 0.0
+        if c >= IC_HULL:
+            # early exit: a hull group whose bounding box is clear of the ground by FAR_GAP is
+            # open and cannot close within the step (contact_active_set skips it too)
+            g = hull_group(c)
+            if c == HULL_FIRST[g]:
+                low = hull_lowest(prm, w, g)
+            if low > FAR_GAP:
+                w.gap[c, 0] = -low
+                w.gap[c, 1] = 0.0
+                continue
         body = contact_body(c)
         px, py, pz = contact_point(prm, w, c)
         w.cpos[c, 0], w.cpos[c, 1], w.cpos[c, 2] = px, py, pz
@@ -261,7 +339,7 @@ def contact_active_set(prm, cfg, x, w, dt):
         if cfg[c] == 0.0:
             continue
         delta = w.gap[c, 0]
-        if delta < -0.1:  # far from the ground: cannot close within a step
+        if delta < -FAR_GAP:  # far from the ground: cannot close within a step
             continue
         if c < NS:
             # a point on the base: world vertical velocity (R (v_lin + omega x r))_z at the new v

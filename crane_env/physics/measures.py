@@ -31,7 +31,7 @@ import math
 import numpy as np
 
 from crane_env.physics._jit import njit
-from crane_env.physics.state import IC_LOAD, IC_TIP, IFN, IFT, IPAY, IPCH, IQ, IROPE, IT, IV, IXSP, NB, NS
+from crane_env.physics.state import IC_HULL, IC_LOAD, IC_TIP, IFN, IFT, IPAY, IPCH, IQ, IROPE, IT, IV, IXSP, NB, NC, NS
 
 _HALF_PI = 0.5 * math.pi
 # R_pre = Rz(pi/2) Rx(pi/2) Rz(pi/2) Rx(pi/2): rotation of links 1-3 (the translations)
@@ -131,7 +131,8 @@ def _hull(cpos, loaded, hull):
 
 @njit
 def stability(cpos, out, com, hull):
-    """Stability measures from the support forces in ``out`` and contact points ``cpos`` (10, 3).
+    """Stability measures from the support forces in ``out`` and contact points ``cpos`` (NC, 3;
+    the supports' rows are read).
 
     Returns (margin m, force_angle N rad, cop_x, cop_y, n_hull); ``hull`` (8,) int receives the
     support indices of the polygon, counter-clockwise. ``com`` (3,) is the machine's centre of
@@ -252,6 +253,7 @@ MEASURES = (
     ("payload", 1, "kg"),
     ("tip_ground_force", 1, "N"),  # boom head on the ground
     ("load_ground_force", 1, "N"),  # hook/load on the ground
+    ("hull_ground_force", 1, "N"),  # carrier, superstructure and boom length on the ground (summed)
     ("rope_tension", 1, "N"),
     ("time", 1, "s"),
 )
@@ -287,6 +289,7 @@ M_SPOOLS = _M_OFF["spools"]
 M_PAYLOAD = _M_OFF["payload"]
 M_TIP_GROUND_FORCE = _M_OFF["tip_ground_force"]
 M_LOAD_GROUND_FORCE = _M_OFF["load_ground_force"]
+M_HULL_GROUND_FORCE = _M_OFF["hull_ground_force"]
 M_ROPE_TENSION = _M_OFF["rope_tension"]
 M_TIME = _M_OFF["time"]
 
@@ -376,5 +379,9 @@ def measure(prm, x, out, w, com, hull, m):
     m[M_PAYLOAD] = x[IPAY]
     m[M_TIP_GROUND_FORCE] = out[IFN + IC_TIP]
     m[M_LOAD_GROUND_FORCE] = out[IFN + IC_LOAD]
+    fh = 0.0
+    for c in range(IC_HULL, NC):
+        fh += out[IFN + c]
+    m[M_HULL_GROUND_FORCE] = fh
     m[M_ROPE_TENSION] = out[IROPE]
     m[M_TIME] = x[IT]

@@ -29,6 +29,18 @@ from typing import NamedTuple
 import numpy as np
 
 from crane_env.physics.hydraulic_model import Hydraulics, pack_hydraulics
+from crane_env.physics.state import (
+    HULL_BODY,
+    HULL_FIRST,
+    IC_HULL,
+    IC_LOAD,
+    IC_TIP,
+    N_BOOM,
+    N_TELESCOPE,
+    NC,
+    NHG,
+    NHULL,
+)
 
 __all__ = [
     "DHRow",
@@ -39,6 +51,8 @@ __all__ = [
     "Ground",
     "Gravity",
     "LoadContact",
+    "Box",
+    "Hull",
     "IdealDrive",
     "CraneModel",
     "Params",
@@ -368,6 +382,79 @@ class LoadContact:
 
 
 @dataclass(frozen=True)
+class Box:
+    """An axis-aligned box in a body's frame, ``lo`` and ``hi`` its opposite corners (m): its
+    eight corners are ground contacts of the :class:`Hull`, in the order of :meth:`corners`."""
+
+    lo: tuple[float, float, float]
+    hi: tuple[float, float, float]
+
+    def __post_init__(self):
+        lo = _vector("Box", "lo", self.lo)
+        hi = _vector("Box", "hi", self.hi)
+        if not all(a < b for a, b in zip(lo, hi, strict=True)):
+            raise ValueError(f"Box.lo must be below Box.hi on every axis, got lo={lo}, hi={hi}")
+        object.__setattr__(self, "lo", lo)
+        object.__setattr__(self, "hi", hi)
+
+    def corners(self) -> tuple[tuple[float, float, float], ...]:
+        """The eight corners (m), x slowest, z fastest: (lo, lo, lo), (lo, lo, hi), ..."""
+        xs, ys, zs = zip(self.lo, self.hi, strict=True)
+        return tuple((x, y, z) for x in xs for y in ys for z in zs)
+
+
+@dataclass(frozen=True)
+class Hull:
+    """Ground contacts of the crane's outer shape, so an overturned crane lies on the ground
+    instead of passing through it [beyond the paper; geometry and values assumed]. They carry
+    nothing in normal operation (every point hangs well clear of the ground until the crane
+    tips far over) and exist for overturns.
+
+    - ``carrier``: a box in frame 6 whose 8 corners are contacts: 9 m long (the sheet's inertia
+      box), x6 from -4.6 m (0.7 m behind the rear wheels, x6 = -3.9) to 4.4 m (1.0 m ahead of
+      the front wheels, 3.4), 2.5 m wide (y6 = +-1.25, the wheels' half-track), 1.2 m high from
+      the carrier deck at A (z6 = 0, under the slewing ring) down to z6 = -1.2 (0.7 m above the
+      ground on outriggers, 0.65 m on wheels; the tyres below it are the wheel contacts);
+    - ``cabin``: the superstructure's box in frame 7 (origin at the boom foot; x7 horizontal,
+      the boom pointing along -x7, y7 down, z7 along the luff axis), 8 corners: x7 from -1.0 m
+      (1 m ahead of the boom foot) to 3.0 m (1.49 m behind the swing axis, x7 = 1.51), y7 from
+      -0.6 m (0.6 m above the boom foot) to 0.65 m (0.2 m above the carrier deck), z7 = +-1.25 m;
+    - ``boom``: points on the boom's axis z8, distances from the boom foot (m), on the base
+      section (the telescope's retracted length is 9.5 m);
+    - ``telescope``: points on the telescope's axis z9, distances from the boom tip (negative:
+      towards the foot, m); they move with q9. The tip itself is ``CraneModel.tip_contact``.
+
+    Their counts are the compiled layout's (``state.N_BOOM``, ``state.N_TELESCOPE``). Every
+    point has the compression-only Kelvin-Voigt law with LuGre friction of ``contact`` (the
+    boom head's values, ``CraneModel.tip_contact``).
+    """
+
+    carrier: Box = field(default_factory=lambda: Box((-4.6, -1.25, -1.2), (4.4, 1.25, 0.0)))
+    cabin: Box = field(default_factory=lambda: Box((-1.0, -0.6, -1.25), (3.0, 0.65, 1.25)))
+    boom: tuple[float, ...] = (3.0, 6.0, 9.0)
+    telescope: tuple[float, ...] = (-3.0, -6.0)
+    contact: LoadContact = field(default_factory=lambda: LoadContact(k=5.0e6, c=2.0e5))
+
+    def __post_init__(self):
+        for name, n in (("boom", N_BOOM), ("telescope", N_TELESCOPE)):
+            vals = _vector("Hull", name, getattr(self, name), n)
+            object.__setattr__(self, name, vals)
+        if not all(s > 0.0 for s in self.boom):
+            raise ValueError(f"Hull.boom distances from the boom foot must be > 0, got {self.boom}")
+        if not all(s < 0.0 for s in self.telescope):
+            raise ValueError(f"Hull.telescope distances from the boom tip must be < 0, got {self.telescope}")
+
+    def points(self) -> tuple[tuple[int, tuple[float, float, float]], ...]:
+        """Every hull contact in the compiled order: (frame, point in that frame's coordinates)."""
+        return (
+            *((6, p) for p in self.carrier.corners()),
+            *((7, p) for p in self.cabin.corners()),
+            *((8, (0.0, 0.0, s)) for s in self.boom),
+            *((9, (0.0, 0.0, s)) for s in self.telescope),
+        )
+
+
+@dataclass(frozen=True)
 class IdealDrive:
     """The *ideal* drive: a stiff PD servo on q7, q8, q9, q13 to a commanded trajectory.
 
@@ -399,6 +486,9 @@ class CraneModel:
     load_contact: LoadContact = field(default_factory=LoadContact)
     # the boom head meeting the ground in an overturn [beyond the paper; assumed values]
     tip_contact: LoadContact = field(default_factory=lambda: LoadContact(k=5.0e6, c=2.0e5))
+    # the carrier's and the superstructure's corners and the boom's length on the ground in an
+    # overturn [beyond the paper; assumed values]
+    hull: Hull = field(default_factory=Hull)
     ideal_drive: IdealDrive = field(default_factory=IdealDrive)
     # s, default physics step, 1/600 s (600 Hz; 60 steps per 0.1 s control period): the step at
     # which the full model, hydraulics included, meets its accuracy criteria against a tight
@@ -418,6 +508,20 @@ class CraneModel:
         dt = _positive("CraneModel", "dt", self.dt)
         if dt > 0.02:
             raise ValueError(f"CraneModel.dt must be <= 0.02 s, got {self.dt!r}")
+        # the hull must not touch before the supports: its carrier box above every support point
+        hull = self.hull
+        lowest = min(s.position[2] for s in self.supports)
+        if hull.carrier.lo[2] <= lowest:
+            raise ValueError(
+                f"CraneModel.hull.carrier must lie above the supports' contact points (z6 > {lowest} m), "
+                f"got its bottom at {hull.carrier.lo[2]} m"
+            )
+        shortest = self.geometry.telescope_range[0]
+        if min(hull.telescope) <= -shortest:
+            raise ValueError(
+                f"CraneModel.hull.telescope points must stay ahead of the boom foot at the shortest telescope "
+                f"({shortest} m), got {hull.telescope}"
+            )
 
     @property
     def wheel_gap(self) -> float:
@@ -582,7 +686,7 @@ class Params(NamedTuple):
     """Read-only float64/int64 arrays that the compiled kernels read (packed by :func:`pack`).
 
     Bodies are indexed 0..7 for frames 6..13 (0 = base). Contacts 0..7 are the supports,
-    contact 8 is the hook/load, contact 9 the boom tip.
+    contact 8 is the hook/load, contact 9 the boom tip, 10..30 the hull (``state.CONTACT_FIELDS``).
     """
 
     dh: np.ndarray  # (7, 5) theta, d, a, alpha offsets of links 7..13, fixed pre-rotation Rx
@@ -591,17 +695,40 @@ class Params(NamedTuple):
     body_com: np.ndarray  # (8, 3) m, in own frame
     body_inertia: np.ndarray  # (8, 3, 3) kg m^2 about CoG, own frame axes
     sup_pos: np.ndarray  # (8, 3) m, in frame 6
-    sup_kc: np.ndarray  # (10, 2) k N/m, c N s/m; row 8 = load contact, row 9 = boom tip
-    lugre: np.ndarray  # (10, 2, 6) mu_s, mu_c, sigma_0, sigma_1, sigma_2, v_s per axis x, y
+    sup_kc: np.ndarray  # (NC, 2) k N/m, c N s/m; row 8 = load contact, row 9 = boom tip, 10.. hull
+    lugre: np.ndarray  # (NC, 2, 6) mu_s, mu_c, sigma_0, sigma_1, sigma_2, v_s per axis x, y
     ground: np.ndarray  # (8, 8) compliance, creep_time, t_fail, depth, scale, shape, p_max, area
     gravity: np.ndarray  # (3,) m/s^2, world
     servo: np.ndarray  # (4, 2) kp, kd of the ideal drive on q7, q8, q9, q13
     hyd: np.ndarray  # (NH,) the hydraulic drive, layout in hydraulics.py
     limits: np.ndarray  # (3, 5) end stops of q8, q9, q13: velocity index, lo, hi, k, c
+    hull_pos: np.ndarray  # (NHULL, 3) m, each hull contact in its body's frame (state.HULL_FIRST order)
+    hull_box: np.ndarray  # (NHG, 6) m, each hull group's bounding box in its body's frame: centre, half sizes
 
 
 def _lugre_row(lg: LuGre) -> list[float]:
     return [lg.mu_s, lg.mu_c, lg.sigma_0, lg.sigma_1, lg.sigma_2, lg.v_s]
+
+
+def _pack_hull(hull: Hull) -> tuple[np.ndarray, np.ndarray]:
+    """The hull's contact points in their bodies' frames (NHULL, 3) and each group's bounding
+    box (NHG, 6: centre, half sizes), the box the early exit of ``contacts.contact_forces``
+    tests (for a box group its own box, for a row of points along an axis the segment)."""
+    pts = hull.points()
+    if len(pts) != NHULL:
+        raise ValueError(f"Hull: {len(pts)} points, the compiled layout has {NHULL}")
+    pos = np.array([p for _, p in pts], dtype=float)
+    frames = np.array([f for f, _ in pts])
+    box = np.zeros((NHG, 6))
+    for g in range(NHG):
+        a = HULL_FIRST[g] - IC_HULL
+        b = HULL_FIRST[g + 1] - IC_HULL if g + 1 < NHG else NHULL
+        if not np.all(frames[a:b] == HULL_BODY[g] + 6):
+            raise ValueError(f"Hull: group {g} must lie on frame {HULL_BODY[g] + 6}, got frames {frames[a:b]}")
+        lo, hi = pos[a:b].min(axis=0), pos[a:b].max(axis=0)
+        box[g, :3] = 0.5 * (lo + hi)
+        box[g, 3:] = 0.5 * (hi - lo)
+    return pos, box
 
 
 def pack(model: CraneModel) -> Params:
@@ -619,16 +746,20 @@ def pack(model: CraneModel) -> Params:
         com[i] = b.com
         inertia[i] = np.array(b.inertia)
     sup_pos = np.array([s.position for s in model.supports])
-    kc = np.zeros((10, 2))
-    lugre = np.zeros((10, 2, 6))
+    kc = np.zeros((NC, 2))
+    lugre = np.zeros((NC, 2, 6))
     for i, s in enumerate(model.supports):
         kc[i] = (s.k, s.c)
         lugre[i, 0] = _lugre_row(s.friction_x)
         lugre[i, 1] = _lugre_row(s.friction_y)
-    kc[8] = (model.load_contact.k, model.load_contact.c)
-    lugre[8, 0] = lugre[8, 1] = _lugre_row(model.load_contact.friction)
-    kc[9] = (model.tip_contact.k, model.tip_contact.c)
-    lugre[9, 0] = lugre[9, 1] = _lugre_row(model.tip_contact.friction)
+    kc[IC_LOAD] = (model.load_contact.k, model.load_contact.c)
+    lugre[IC_LOAD, 0] = lugre[IC_LOAD, 1] = _lugre_row(model.load_contact.friction)
+    kc[IC_TIP] = (model.tip_contact.k, model.tip_contact.c)
+    lugre[IC_TIP, 0] = lugre[IC_TIP, 1] = _lugre_row(model.tip_contact.friction)
+    hull = model.hull
+    kc[IC_HULL:] = (hull.contact.k, hull.contact.c)
+    lugre[IC_HULL:, 0] = lugre[IC_HULL:, 1] = _lugre_row(hull.contact.friction)
+    hull_pos, hull_box = _pack_hull(hull)
     if not model.friction:
         # sigma_0 = sigma_1 = sigma_2 = 0: F_f = 0 exactly, eta = 1 keeps eq. 7 regular
         lugre[:] = [1.0, 1.0, 0.0, 0.0, 0.0, 1.0]
@@ -657,7 +788,10 @@ def pack(model: CraneModel) -> Params:
             [12.0, geo.rope_range[0], math.inf, *geo.stop_rope],
         ]
     )
-    p = Params(dh, jtype, mass, com, inertia, sup_pos, kc, lugre, ground, model.gravity.vector(), servo, hyd, limits)
+    p = Params(
+        dh, jtype, mass, com, inertia, sup_pos, kc, lugre, ground, model.gravity.vector(), servo, hyd, limits,
+        hull_pos, hull_box,
+    )  # fmt: skip
     from crane_env.physics.buffers import flat_params
 
     return flat_params(p)[1]  # read-only views into one buffer (see buffers.py)

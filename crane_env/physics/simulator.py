@@ -20,6 +20,7 @@ import numpy as np
 from crane_env.physics import state as L
 from crane_env.physics import statics
 from crane_env.physics.buffers import flat_work
+from crane_env.physics.contacts import contact_positions
 from crane_env.physics.control import control_step, refresh
 from crane_env.physics.dynamics import kinematics, make_work
 from crane_env.physics.integrator import integrate_q, mechanical_energy
@@ -436,8 +437,19 @@ class Simulator:
 
     @property
     def contact_points(self) -> np.ndarray:
-        """World positions of the 8 supports, the hook and the boom tip (10, 3), m."""
-        return self.work.cpos.copy()
+        """World positions of the contacts (``state.NC`` = 31, 3), m, in the order of
+        ``state.CONTACT_FIELDS``: the 8 supports, the hook, the boom tip, then the hull
+        (``CraneModel.hull``): the carrier's 8 corners, the superstructure's 8, 3 points along
+        the boom and 2 along the telescope."""
+        pos = np.empty((L.NC, 3))
+        contact_positions(self.params, self.work, pos)
+        return pos
+
+    @property
+    def hull_ground_force(self) -> float:
+        """Summed normal force of the ground on the hull: the carrier's and the superstructure's
+        corners and the boom's length (N; 0 unless the crane has overturned onto them)."""
+        return float(np.sum(self.out[L.FN][L.IC_HULL :]))
 
     @property
     def ground_displacement(self) -> np.ndarray:

@@ -16,8 +16,9 @@ Q         14          configuration: [0:3] world position of point A (origin of 
 V         13          velocity, the paper's 13 generalized velocities in its order:
                       [0:3] velocity of A in frame-6 coordinates, m/s; [3:6] angular
                       velocity of frame 6 in frame-6 coordinates, rad/s; [6:13] qd7..qd13
-Z         20          LuGre bristle deflections z (eq. 7), contact-major (contact, axis x/y), m;
-                      contacts 0..7 are the supports, 8 the hook/load, 9 the boom tip
+Z         62          LuGre bristle deflections z (eq. 7), contact-major (contact, axis x/y), m;
+                      contacts 0..7 are the supports, 8 the hook/load, 9 the boom tip, 10..30
+                      the hull (``CONTACT_FIELDS``)
 S         8           soil settlement s under each support (Duhamel state), m
 TF        8           failure start time t_f per support (inf = not failed), s
 T         1           simulated time, s
@@ -54,7 +55,7 @@ V), DRIVE_QDREF (4, their rates), DRIVE_TAUFF (4, feed-forward generalized force
 
 Outputs ``out`` (float64, length ``NOUT``), evaluated at the state the step started from
 ---------------------------------------------------------------------------------------
-FN (10) normal force of each contact, N; FT (10, 2) friction force on the crane in world x, y, N;
+FN (NC = 31) normal force of each contact, N; FT (31, 2) friction force on the crane in world x, y, N;
 ROPE_TENSION, N; TAU_DRIVE (4) drive forces on q7, q8, q9 and the rope/drum; GROUND_Y (8)
 ground surface displacement y_i under each support, m; STATUS (0 ok, 1 non-finite state, 2
 singular matrix); hydraulics per function (4 each): H_PS supply pressure P_s (Pa), H_QI flow
@@ -82,12 +83,44 @@ def layout(fields, start=0):
 
 NJ = 7  # joints q7..q13
 NB = 8  # bodies: 0 = base (frame 6), 1..7 = frames 7..13
-NC = 10  # contacts: 8 supports, the load (hook), the boom tip
 NS = 8  # supports
-IC_LOAD = 8
-IC_TIP = 9
-IB_TIP = 3  # body of the boom tip (frame 9)
+IB_BASE = 0  # body of the carrier (frame 6)
+IB_CABIN = 1  # body of the superstructure (frame 7)
+IB_BOOM = 2  # body of the boom's base section (frame 8)
+IB_TIP = 3  # body of the telescope and the boom tip (frame 9)
 IB_HOOK = 7  # body of the hook (frame 13)
+
+# ---- contacts with the ground plane, in this order (``CONTACT_FIELDS``): the 8 supports, the
+# hook/load, the boom tip, then the hull (``model.Hull``, for overturns): the carrier's 8 outer
+# corners, the superstructure's 8, points along the boom's base section and the telescope.
+# The hull's counts are fixed here (the compiled layout); their positions are the model's.
+N_CARRIER = 8  # corners of the carrier's box (frame 6)
+N_CABIN = 8  # corners of the superstructure's box (frame 7)
+N_BOOM = 3  # points along the boom's base section (frame 8)
+N_TELESCOPE = 2  # points along the telescope (frame 9), moving with q9
+CONTACT_FIELDS = (
+    ("SUPPORTS", NS),
+    ("LOAD", 1),
+    ("TIP", 1),
+    ("CARRIER", N_CARRIER),
+    ("CABIN", N_CABIN),
+    ("BOOM", N_BOOM),
+    ("TELESCOPE", N_TELESCOPE),
+)
+_CO, CONTACTS, NC = layout(CONTACT_FIELDS)  # NC = 31 contacts
+IC_LOAD = _CO["LOAD"]  # 8
+IC_TIP = _CO["TIP"]  # 9
+IC_CARRIER = _CO["CARRIER"]  # 10
+IC_CABIN = _CO["CABIN"]  # 18
+IC_BOOM = _CO["BOOM"]  # 26
+IC_TELESCOPE = _CO["TELESCOPE"]  # 29
+IC_HULL = IC_CARRIER  # the first hull contact; the hull is IC_HULL..NC-1
+NHULL = NC - IC_HULL
+#: the hull's groups (carrier, superstructure, boom, telescope): first contact and body of each;
+#: a group's contacts are consecutive and fixed on its body (``contacts.hull_lowest``)
+NHG = 4
+HULL_FIRST = (IC_CARRIER, IC_CABIN, IC_BOOM, IC_TELESCOPE)
+HULL_BODY = (IB_BASE, IB_CABIN, IB_BOOM, IB_TIP)
 NFUN = 4  # hydraulic functions / valves: swing, boom, telescope, winch
 NCH = 2 * NFUN  # hydraulic chambers
 

@@ -235,7 +235,7 @@ class ReferenceODE:
             "tilt": float(tilt_angle(R)),
             "rpy": np.array(base_rpy(R)),
             "support_forces": self.out[L.FN][: L.NS].copy(),
-            "load_force": float(self.out[L.FN][L.NC - 1]),
+            "load_force": float(self.out[L.FN][L.IC_LOAD]),
         }
         if self.hydraulic:
             o = self.out
