@@ -1,10 +1,13 @@
-"""Things that touch the ground (issue 13, item 4).
+"""Things that touch the ground, and starts that must not fail (issue 13, item 4).
 
 1. The hull: the carrier's and the superstructure's outer corners and points along the boom
    and the telescope are ground contacts (``CraneModel.hull``), for overturns: an overturned
    crane lies on them instead of passing through the ground; in normal operation they carry
    nothing and are skipped before any work. The env ends an episode as an overturn when any
    of them (or the boom head) touches the ground.
+2. A start whose hook would hang below the ground (the rope longer than the hook's height) is
+   a start with the load standing on the ground: ``reset`` settles, the load contact carries
+   hook and payload, nothing moves; hoisting lifts the load off.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ import numpy as np
 import pytest
 
 import crane_env  # noqa: F401 - registers the environments
-from crane_env.physics import Simulator, reference
+from crane_env.physics import Gravity, Simulator, reference
 from crane_env.physics import state as L
 from crane_env.physics.contacts import FAR_GAP, hull_lowest
 from crane_env.physics.measures import M_HULL_GROUND_FORCE
@@ -154,3 +157,129 @@ def test_env_ends_as_an_overturn_when_the_hull_touches_the_ground():
     _, _, term, trunc, info = env.step(np.zeros(5, np.float32))
     assert term and not trunc and info["overturned"] and info["boom_on_ground"]
     assert info["tilt_deg"] < 25.0
+
+
+# --------------------------------------------------------------------------- 2. load on the ground
+def _tip_height(m, **pose) -> float:
+    return float(m.boom_tip_position(pose["swing"], pose["elevation"], pose["telescope"])[2])
+
+
+START = dict(swing=math.pi, elevation=20 * DEG, telescope=12.0, payload=2000.0)
+
+
+@pytest.mark.parametrize("drive", ["hydraulic", "ideal"])
+def test_start_with_the_hook_below_the_ground_rests_the_load_on_it(drive):
+    """Rope 1 m longer than the hook height (a pose inside the documented ranges): the start
+    settles with the load on the ground (its contact carries hook + payload, the rope slack),
+    and 5 s with the valves neutral (the drive holding) stay calm."""
+    m = reference()
+    rope = _tip_height(m, **START) + 1.0
+    sim = Simulator(m)
+    sim.reset(**START, rope=rope, drive=drive)
+    weight = (m.geometry.hook_mass + START["payload"]) * G
+    assert sim.settled
+    assert sim.load_ground_force == pytest.approx(weight, rel=1e-3)
+    assert sim.rope_tension == 0.0 and sim.joints[6] < rope - 0.9
+    assert -0.05 < sim.hook_position[2] < 0.0  # standing on the ground at its sink
+    e0 = sim.energy()
+    tilt = 0.0
+    for _ in range(50):
+        assert sim.advance(0.1) == 0
+        tilt = max(tilt, sim.tilt)
+        assert abs(sim.energy() - e0) < 50.0, f"energy moved by {sim.energy() - e0:.1f} J"
+    assert tilt < 1 * DEG and sim.tilt < 0.05 * DEG
+    assert sim.load_ground_force == pytest.approx(weight, rel=1e-3)
+    assert np.max(np.abs(sim.x[L.V])) < 1e-4
+
+
+def test_hoisting_lifts_the_load_off_the_ground():
+    """From the start above, the winch (full lever, about 0.65 m/s) takes the slack in (about
+    1 m) and lifts the load: the ground lets go, the rope carries hook and payload while it
+    hoists steadily, and the load stays up after the stop (ringing on the drum's oil columns)."""
+    m = reference()
+    sim = Simulator(m)
+    sim.reset(**START, rope=_tip_height(m, **START) + 1.0, drive="hydraulic")
+    sim.command_valves([0.0, 0.0, 0.0, 10.0])  # winch in
+    lifted, tension = None, []
+    for k in range(80):
+        assert sim.advance(0.1) == 0
+        if lifted is None and sim.load_ground_force == 0.0:
+            lifted = 0.1 * (k + 1)
+        if k >= 60:
+            tension.append(sim.rope_tension)
+    assert lifted is not None and 0.5 < lifted < 4.0, f"lifted at {lifted} s"
+    weight = (m.geometry.hook_mass + START["payload"]) * G
+    assert np.mean(tension) == pytest.approx(weight, rel=0.03)
+    assert sim.hook_position[2] > 3.0 and sim.tilt < 1 * DEG
+    sim.command_valves([0.0, 0.0, 0.0, 0.0])
+    for _ in range(20):
+        assert sim.advance(0.1) == 0
+        assert sim.load_ground_force == 0.0 and sim.hook_position[2] > 3.0
+
+
+def test_ideal_winch_takes_in_the_slack_then_lifts():
+    m = reference()
+    sim = Simulator(m)
+    rope = _tip_height(m, **START) + 1.0
+    sim.reset(**START, rope=rope)
+    q13 = sim.joints[6]
+    sim.command_ideal(rates=(0.0, 0.0, 0.0, -0.5))  # hoist at 0.5 m/s
+    assert sim.advance(0.5 * (rope - q13) / 0.5) == 0
+    assert sim.load_ground_force > 0.9 * (m.geometry.hook_mass + START["payload"]) * G  # slack still
+    assert sim.advance(3.0) == 0
+    assert sim.load_ground_force == 0.0 and sim.hook_position[2] > 0.5
+
+
+@pytest.mark.parametrize(
+    "pose",
+    [
+        dict(swing=math.pi, elevation=60 * DEG, telescope=19.0, payload=6000.0, depth=9.0),  # raised before
+        dict(swing=-135 * DEG, elevation=40 * DEG, telescope=15.0, payload=0.0, depth=5.0),
+        dict(swing=0.0, elevation=0.0, telescope=9.5, payload=1000.0, depth=1.0, mode="wheels"),
+    ],
+)
+def test_deep_and_wheel_starts_settle(pose):
+    """A hook 9 m under the ground made ``settle`` raise "the crane touches no support"; deep
+    hooks and wheel mode now settle the same way."""
+    pose = dict(pose)
+    depth = pose.pop("depth")
+    m = reference()
+    rope = min(_tip_height(m, **pose) + depth, m.geometry.rope_range[1])
+    if pose.get("mode") == "wheels":
+        rope += m.wheel_gap
+    sim = Simulator(m)
+    sim.reset(**pose, rope=rope, drive="hydraulic")
+    assert sim.settled
+    assert sim.load_ground_force == pytest.approx((m.geometry.hook_mass + pose["payload"]) * G, rel=1e-3)
+    tilt0 = sim.tilt  # on wheels the settled carrier leans on its tyres
+    assert sim.advance(2.0) == 0 and abs(sim.tilt - tilt0) < 0.01 * DEG and np.max(np.abs(sim.x[L.V])) < 1e-3
+
+
+def test_a_rope_that_just_reaches_the_ground_shares_the_load():
+    """A rope that reaches the ground by less than the load's static sink (13.7 mm here; 7 mm
+    from the unsettled tip, the settled base lowers the tip by a few more): the contact carries
+    part, the rope the rest (q13 stays the rope's length); settled and still."""
+    m = reference()
+    weight = (m.geometry.hook_mass + START["payload"]) * G
+    sink = weight / m.load_contact.k
+    rope = _tip_height(m, **START) + 0.5 * sink
+    sim = Simulator(m)
+    sim.reset(**START, rope=rope, drive="hydraulic")
+    assert sim.settled and sim.joints[6] == rope
+    assert 0.0 < sim.load_ground_force < weight and sim.rope_tension > 0.0
+    assert sim.load_ground_force + sim.rope_tension == pytest.approx(weight, rel=0.02)
+    assert sim.advance(2.0) == 0 and np.max(np.abs(sim.x[L.V])) < 1e-3
+
+
+def test_load_resting_on_a_slope_is_held_by_its_own_friction():
+    """On a 2 degree site slope the resting load's bristles start deflected to hold its share of
+    the slope (the hook stays where it stands)."""
+    m = reference().replace(gravity=Gravity(slope=2 * DEG, downhill=0.3))
+    sim = Simulator(m)
+    sim.reset(**START, rope=_tip_height(m, **START) + 1.0, drive="hydraulic")
+    assert sim.settled
+    h0 = sim.hook_position
+    z = sim.x[L.Z].reshape(L.NC, 2)[L.IC_LOAD]
+    assert np.all(np.abs(z) > 0)
+    assert sim.advance(3.0) == 0
+    assert np.linalg.norm(sim.hook_position - h0) < 1e-3 and sim.tilt < 2.1 * DEG

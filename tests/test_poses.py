@@ -58,8 +58,11 @@ def test_hook_and_tip_positions_are_the_simulators(name, pose, mode, yaw):
     np.testing.assert_array_equal(poses.boom_tip_position(m, *pose[:3], mode=mode, yaw=yaw), sim.boom_tip)
     np.testing.assert_array_equal(m.hook_position(*pose, mode=mode, yaw=yaw), sim.hook_position)
     np.testing.assert_array_equal(m.boom_tip_position(*pose[:3], mode=mode, yaw=yaw), sim.boom_tip)
-    # the rope hangs plumb, rope metres below the tip
-    np.testing.assert_allclose(sim.hook_position, sim.boom_tip - np.array([0, 0, pose[3]]), atol=1e-12)
+    # the rope hangs plumb, rope metres below the tip; a rope that reaches the ground (pose 3: 30 m
+    # from a 21 m high tip) stands the load on it, the hook at its static sink (Simulator.reset)
+    drop = pose[3] if sim.boom_tip[2] > pose[3] else sim.joints[6]
+    np.testing.assert_allclose(sim.hook_position, sim.boom_tip - np.array([0, 0, drop]), atol=1e-12)
+    assert drop == pose[3] or -0.05 < sim.hook_position[2] < 0.0
 
 
 @pytest.mark.parametrize("name", MODELS)

@@ -85,6 +85,7 @@ class Simulator:
         self.mode = "outriggers"
         self.settled = False
         self.status = L.STATUS_OK
+        self._rope_out = None  # the pose's rope while a reset settles (statics.hang_rope)
         self.reset()
 
     # ------------------------------------------------------------------ reset
@@ -134,6 +135,14 @@ class Simulator:
         tips. ``drive``: "ideal" (PD servo holding the pose, the default), "hydraulic" (valves
         in neutral, chamber pressures set to hold the static load, the rope stretched by its
         tension) or "passive" (no joint forces).
+
+        A rope longer than the plumb hook's height above the ground is a start with the load
+        standing on the ground (a normal lift): the load contact carries hook and payload, the
+        hook at its static sink, q13 (``joints[6]``) its distance from the boom tip, the rope
+        paid out ``rope`` and slack by the difference (the ideal winch's reference and the
+        hydraulic drum hold ``rope``: hoisting first takes the slack in, then lifts); a rope
+        that reaches the ground by less than the sink shares the load with the contact
+        (``statics.rest_load``). ``load_ground_force`` tells the load's share.
         """
         if drive not in DRIVES:
             raise ValueError(f"reset: drive must be one of {DRIVES}, got {drive!r}")
@@ -181,16 +190,27 @@ class Simulator:
         x[L.Q_POS] = (0.0, 0.0, z0)
         x[L.Q_QUAT] = rot_to_quat(R0)
         x[L.Q_JOINTS] = (swing, math.pi / 2 + elevation, telescope, 0.0, 0.0, 0.0, rope)
-        statics.hang_rope(self)
-        self.drive[:] = 0.0
-        self.settled = False
-        if settle:
-            self.settled = statics.settle(self)
+        self._rope_out = rope  # while set, hang_rope rests a load that reaches the ground on it
+        try:
+            statics.hang_rope(self)
+            self.drive[:] = 0.0
+            self.settled = False
+            if settle:
+                self.settled = statics.settle(self)
+        finally:
+            self._rope_out = None
         statics.hold_pose(self)
         if drive == "hydraulic":
             statics.hydraulic_hold(self)
         elif drive == "passive":
             self.drive[:] = 0.0
+        if x[7 + 6] < rope:
+            # the load rests on the ground (q13 its plumb distance): the rope paid out is the pose's,
+            # slack by the difference (the ideal winch's reference, the hydraulic drum's length)
+            if drive == "ideal":
+                self.drive[L.DRIVE_QREF.start + 3] = rope
+            elif drive == "hydraulic":
+                x[L.LD] = rope
         self._refresh()
 
     def command_valves(self, voltages: Sequence[float]) -> None:

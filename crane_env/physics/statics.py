@@ -34,6 +34,9 @@ def hang_rope(sim: Simulator) -> None:
     In the joint-10 parent frame (frame 9 turned by Rx(ROPE_CHART_ROTATION)), z12 =
     (cos q10 sin q11, sin q10 sin q11, cos q11): polar angle q11 from the luff axis,
     azimuth q10 in the luffing plane.
+
+    During a reset (``sim._rope_out``: the pose's rope, m) the hook may reach the ground: see
+    :func:`rest_load`.
     """
     w = sim.work
     kinematics(sim.params, sim.x[L.Q], w)
@@ -43,6 +46,38 @@ def hang_rope(sim: Simulator) -> None:
     sim.x[7 + 3] = math.atan2(d[1], d[0])
     sim.x[7 + 4] = math.acos(max(-1.0, min(1.0, d[2])))
     sim.x[7 + 5] = 0.0
+    rope = getattr(sim, "_rope_out", None)
+    if rope is not None:
+        rest_load(sim, rope, w.p[3, 2], down)
+
+
+def rest_load(sim: Simulator, rope: float, tip_height: float, down: np.ndarray) -> bool:
+    """The load on the ground at a start whose plumb rope ``rope`` (m, paid out) from the boom
+    tip (``tip_height`` m above the ground, rope along the unit vector ``down``) reaches it.
+
+    The load contact is then a support: the hook stands on the ground at its static sink
+    delta = (m_hook + payload) |g_z| / k_load, q13 the plumb distance to that point (shorter
+    than ``rope``: the rope is slack and the load contact carries hook and payload, so the
+    hook loads neither the crane nor the settling of the base), or, for a rope that reaches
+    less deep, q13 = ``rope`` and the contact carries part, the rope the rest. The contact's
+    bristles are set to hold its share of a site slope (z = g_h / (sigma_0 |g_z|): a
+    friction force g_h / |g_z| times the normal force). Returns whether the hook touches the
+    ground (the bristles are zeroed otherwise)."""
+    x = sim.x
+    prm = sim.params
+    g = prm.gravity
+    gz = abs(float(g[2]))
+    ic = L.IC_LOAD
+    if not (down[2] < 0.0 and gz > 0.0):
+        return False
+    weight = (prm.body_mass[L.IB_HOOK] + x[L.PAYLOAD]) * gz  # normal force of the resting load
+    rest = (tip_height + weight / prm.sup_kc[ic, 0]) / -down[2]
+    x[7 + 6] = min(rope, rest)
+    touches = tip_height + x[7 + 6] * down[2] < 0.0
+    for a in range(2):
+        s0 = prm.lugre[ic, a, 2]
+        x[L.IZ + 2 * ic + a] = g[a] / (s0 * gz) if touches and s0 > 0.0 else 0.0
+    return bool(touches)
 
 
 def base_wrench(sim: Simulator) -> np.ndarray:
