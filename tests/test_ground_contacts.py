@@ -1,4 +1,4 @@
-"""Things that touch the ground, and starts that must not fail (issue 13, item 4).
+"""Things that touch the ground and starts that must not fail (issue 13, item 4).
 
 1. The hull: the carrier's and the superstructure's outer corners and points along the boom
    and the telescope are ground contacts (``CraneModel.hull``), for overturns: an overturned
@@ -8,6 +8,8 @@
 2. A start whose hook would hang below the ground (the rope longer than the hook's height) is
    a start with the load standing on the ground: ``reset`` settles, the load contact carries
    hook and payload, nothing moves; hoisting lifts the load off.
+3. The contact-event substeps are lengths (``integrator.EVENT_SUBSTEP_LENGTH``,
+   ``EVENT_TAIL_TIME``), so an event is resolved alike at 1/600 and 1/1200 s.
 """
 
 from __future__ import annotations
@@ -22,6 +24,12 @@ import crane_env  # noqa: F401 - registers the environments
 from crane_env.physics import Gravity, Simulator, reference
 from crane_env.physics import state as L
 from crane_env.physics.contacts import FAR_GAP, hull_lowest
+from crane_env.physics.integrator import (
+    EVENT_SUBSTEP_LENGTH,
+    EVENT_TAIL_TIME,
+    HYD_EVENT_SUBSTEP_LENGTH,
+    event_substeps,
+)
 from crane_env.physics.measures import M_HULL_GROUND_FORCE
 from crane_env.physics.model import Box, Hull
 
@@ -283,3 +291,88 @@ def test_load_resting_on_a_slope_is_held_by_its_own_friction():
     assert np.all(np.abs(z) > 0)
     assert sim.advance(3.0) == 0
     assert np.linalg.norm(sim.hook_position - h0) < 1e-3 and sim.tilt < 2.1 * DEG
+
+
+# --------------------------------------------------------------------------- 3. event substeps
+def test_event_substeps_are_lengths():
+    assert [event_substeps(dt, EVENT_SUBSTEP_LENGTH) for dt in (1 / 600, 1 / 1200, 0.005, 1e-4)] == [16, 8, 48, 1]
+    assert [event_substeps(dt, HYD_EVENT_SUBSTEP_LENGTH) for dt in (1 / 600, 1 / 1200, 0.005)] == [4, 2, 12]
+    assert EVENT_TAIL_TIME == pytest.approx(2 / 600)
+
+
+def _landing(dt: float, drop: float) -> Simulator:
+    """Boom over the front with 1.5 t, released 3 cm above its outriggers' touchdown."""
+    sim = Simulator(dt=dt)
+    sim.reset(swing=math.pi, elevation=40 * DEG, telescope=14.0, rope=5.0, payload=1500.0, settle=False)
+    x = sim.get_state()
+    x[2] += drop
+    sim.set_state(x)
+    return sim
+
+
+def _record(sim: Simulator, duration: float) -> tuple[np.ndarray, np.ndarray]:
+    n = int(round(duration * 600))
+    tilt, force = np.empty(n), np.empty((n, L.NS))
+    for i in range(n):
+        assert sim.advance(1 / 600) == 0
+        tilt[i], force[i] = sim.tilt, sim.support_forces
+    return tilt, force
+
+
+DROPS = np.linspace(0.030, 0.031, 9)  # m: touchdowns spread over a 1/600 s step
+
+
+def test_touchdowns_are_resolved_alike_at_1_600_and_1_1200_s():
+    """Nine touchdowns (drops of 30-31 mm, whose touchdowns fall at different places within a
+    step): the event step and its tail are split into substeps of the same length at both steps
+    (1/9600 s: 16 a step at 1/600 s, 8 at 1/1200 s) over the same tail, so the substep grids
+    coincide. The peak support force, sampled on the common 1/600 s grid, then agrees to 1e-3
+    in at least six of the nine (measured: 7, the other two 2 %; with the old counts, 8
+    substeps a step at either dt: none, 1-5 %) and within 5 % in every one, and the tilt
+    histories agree within 0.01 deg (measured 0.007 deg at worst; old counts 0.0125). Not
+    better: the trajectories before the touchdown differ at O(dt^2), which can move it into
+    another substep, and the closing contact's damper acts from its substep's start (an
+    impulse error up to c v h)."""
+    close, dtilt = 0, 0.0
+    for drop in DROPS:
+        ta, fa = _record(_landing(1 / 600, drop), 0.3)
+        tb, fb = _record(_landing(1 / 1200, drop), 0.3)
+        dpeak = abs(fa.max() - fb.max()) / fa.max()
+        assert dpeak < 0.05, (drop, dpeak)
+        close += dpeak < 1e-3
+        dtilt = max(dtilt, np.abs(ta - tb).max())
+    assert close >= 6, f"{close} of {DROPS.size} peaks agree to 1e-3"
+    assert dtilt < 0.01 * DEG, dtilt / DEG
+
+
+@pytest.mark.parametrize("name", ["tip_ground_failure", "rocking"])
+def test_tip_over_and_rocking_agree_at_1_600_and_1_1200_s(name):
+    """The ground under a fails under 3 t at -135 deg (pads lift and land), or the boom swings
+    through the weak diagonal (outrigger d lifts and sets down): the tilt at 1/600 and 1/1200 s
+    agree within 1e-3 deg (tip-over; 7.3e-4 with the old counts, 5.8e-4 now) and 5e-7 deg
+    (rocking; 5.3e-7 before, 2.8e-7 now), and the tip-over passes 10 deg at the same 1/600 s
+    sample (the 677th; with the old counts the 678th at 1/600 s against the 677th)."""
+    from crane_env.physics import Ground
+
+    def start(dt):
+        sim = Simulator(dt=dt)
+        pose = dict(elevation=40 * DEG, telescope=14.0, rope=5.0)
+        if name == "rocking":
+            sim.reset(swing=-170 * DEG, payload=1200.0, **pose)
+            x = sim.get_state()
+            x[L.V_JOINTS.start] = 0.2
+            sim.set_state(x)
+            sim.command_ideal(rates=(0.2, 0.0, 0.0, 0.0))
+            return sim, 5.5
+        g = [Ground()] * 8
+        g[0] = Ground.failing(at=0.2)
+        sim.reset(swing=-135 * DEG, payload=3000.0, grounds=tuple(g), **pose)
+        return sim, 2.0
+
+    (a, dur), (b, _) = start(1 / 600), start(1 / 1200)
+    ta, _ = _record(a, dur)
+    tb, _ = _record(b, dur)
+    tol = 1e-3 if name == "tip_ground_failure" else 5e-7
+    assert np.abs(ta - tb).max() < tol * DEG, np.abs(ta - tb).max() / DEG
+    if name == "tip_ground_failure":
+        assert np.argmax(ta > 10 * DEG) == np.argmax(tb > 10 * DEG) > 0

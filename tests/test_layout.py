@@ -19,7 +19,7 @@ STATE_SLICES = dict(
     V_JOINTS=(20, 27), Z=(27, 89), S=(89, 97), TF=(97, 105), XSP=(107, 111), PCH=(111, 119), PS=(122, 126),
     EN=(126, 130), HIST_V=(131, 145), HIST_Q=(145, 159), HIST_P=(159, 167), VV=(168, 176),
 )  # fmt: skip
-STATE_INDICES = dict(T=105, PAYLOAD=106, QP=119, LD=120, LDD=121, EVENT_STEPS=130, HIST_DT=167)
+STATE_INDICES = dict(T=105, PAYLOAD=106, QP=119, LD=120, LDD=121, EVENT_TAIL=130, HIST_DT=167)
 # the contacts: 8 supports, the load, the boom tip, the hull (carrier 8, superstructure 8, boom 3, telescope 2)
 CONTACTS = dict(
     NC=31, NS=8, IC_LOAD=8, IC_TIP=9, IC_CARRIER=10, IC_CABIN=18, IC_BOOM=26, IC_TELESCOPE=29, IC_HULL=10, NHULL=21,

@@ -29,14 +29,16 @@ couple back). The ground under the supports and the servo references enter at th
 Contact events: the compression-only law switches when a support lands or lifts. After each
 velocity solve the contacts' end-of-step state is predicted (``contact_active_set``); a contact
 that closes or opens within the step is switched and the step solved again (an active-set
-iteration, at most ``MAX_ACTIVE_SET_PASSES`` solves). Such a step, and the
-``EVENT_TAIL_STEPS`` after it while the contact transient (time scale about 2 ms) decays, is
-split into ``EVENT_SUBSTEPS`` backward-Euler substeps (monotone where the force has a kink).
-Events are rare, so this costs little on average and brings support forces at touchdowns
-within 2 % of a Radau reference. Hydraulic events -- a port relief opening or closing, a
-cavitation void opening or filling within the step (``hydraulic_event``) -- split the step
-into ``HYD_EVENT_SUBSTEPS`` BDF2 substeps (the make-up valves' opening is no event: their
-laminar orifice law is linear through it).
+iteration, at most ``MAX_ACTIVE_SET_PASSES`` solves). Such a step, and the steps of the
+``EVENT_TAIL_TIME`` (2/600 s) after it while the contact transient (time scale about 2 ms)
+decays, is split into backward-Euler substeps of at most ``EVENT_SUBSTEP_LENGTH`` (1/9600 s;
+monotone where the force has a kink). Both are lengths, not counts, so an event is resolved
+the same at every dt (16 substeps and a 2-step tail at 1/600 s, 8 and 4 at 1/1200 s, 48 and 1
+at 5 ms; the tail rounds up to whole steps). Events are rare, so this costs little on average
+and brings support forces at touchdowns within 2 % of a Radau reference. Hydraulic events -- a port relief opening or
+closing, a cavitation void opening or filling within the step (``hydraulic_event``) -- split
+the step into BDF2 substeps of at most ``HYD_EVENT_SUBSTEP_LENGTH`` (1/2400 s: 4 at 1/600 s;
+the make-up valves' opening is no event: their laminar orifice law is linear through it).
 
 The default physics step is ``CraneModel.dt`` = 1/600 s; its accuracy against a Radau
 reference (rtol 1e-9) is tested in tests/test_integrator.py and tests/test_hydraulics_accuracy.py.
@@ -126,11 +128,28 @@ from crane_env.physics.state import (
 
 #: most velocity solves per step while the contact active set changes (see ``step``)
 MAX_ACTIVE_SET_PASSES = 4
-#: substeps of a step in which a contact closes or opens (and of the steps right after it)
-EVENT_SUBSTEPS = 8
-EVENT_TAIL_STEPS = 2.0
-#: substeps of a step in which a hydraulic valve (relief, make-up) or a void switches
-HYD_EVENT_SUBSTEPS = 4
+#: s, the longest substep of a step in which a contact closes or opens, and of the steps of its
+#: tail: 1/9600 s, the default step 1/600 s in 16 substeps (a length, so the event is resolved
+#: alike at every dt; a step of dt takes ``event_substeps(dt, EVENT_SUBSTEP_LENGTH)`` substeps).
+#: It was a count, 8 (1/4800 s at 1/600 s); as a length 1/4800 s left an event error that no
+#: longer falls with dt and set a floor under the convergence study of tests/test_integrator.py
+#: (rocking: 1.06e-6 deg at 2.5 ms, 8.2e-7 at 1.25 ms, ratio 1.30); 1/9600 s keeps it below the
+#: step's own error down to 1.25 ms (4.4e-7 deg there) at twice the cost of an event step.
+EVENT_SUBSTEP_LENGTH = 1.0 / 9600.0
+#: s, how long after the event's step the steps are still split (while the contact transient,
+#: time scale about 2 ms, decays): 2 default steps; at dt it is ceil(EVENT_TAIL_TIME / dt) steps
+EVENT_TAIL_TIME = 2.0 / 600.0
+#: s, the longest substep of a step in which a hydraulic valve (relief, make-up) or a void
+#: switches: 1/2400 s, the default step in 4 substeps
+HYD_EVENT_SUBSTEP_LENGTH = 1.0 / 2400.0
+
+
+@njit
+def event_substeps(dt, length):
+    """Substeps of at most ``length`` (s) that a step of dt (s) is split into: ceil(dt /
+    length), at least 1 (a relative 1e-9 guards the exact ratios, 1/600 s into 16 of 1/9600 s)."""
+    n = math.ceil(dt / length * (1.0 - 1.0e-9))
+    return n if n > 1 else 1
 
 
 @njit
@@ -406,16 +425,20 @@ def step(prm, cfg, x, drive, w, out, dt):
     of a contact event).
 
     When a contact closes or opens within the step (an event the fixed step would smear over
-    the whole step, with the contacts' 2 ms time scale), the step is redone as
-    ``EVENT_SUBSTEPS`` backward-Euler substeps, and so are the ``EVENT_TAIL_STEPS`` steps after
-    it, while the contact transient decays. ``out`` receives the forces at the (last sub)step's
-    predicted state. On a non-finite result or a singular iteration matrix x is left at its last
-    finite value and the status says which.
+    the whole step, with the contacts' 2 ms time scale), the step is redone as backward-Euler
+    substeps of at most ``EVENT_SUBSTEP_LENGTH``, and so are the steps of the
+    ``EVENT_TAIL_TIME`` after it, while the contact transient decays (lengths, so the event is
+    resolved alike at every dt; at the default 1/600 s: 16 substeps, a tail of 2 steps).
+    ``out`` receives the forces at the (last sub)step's predicted state. On a non-finite result
+    or a singular iteration matrix x is left at its last finite value and the status says which.
     """
     xp = w.xp
     alpha, gam, om = bdf_coefficients(x, dt)
     w.counts[CNT_STEPS] += 1.0
-    if x[IEVT] > 0.0:
+    # a step of a contact event's tail: EVENT_TAIL_TIME rounded up to whole steps (1e-6 dt
+    # absorbs the rounding of the running difference, so 2/600 s are 2 steps of 1/600 s)
+    tail = x[IEVT] > 1.0e-6 * dt
+    if tail:
         alpha, gam, om = 0.0, 1.0, 0.0
     elif alpha == 0.0:
         w.counts[CNT_RESTARTS] += 1.0
@@ -423,13 +446,14 @@ def step(prm, cfg, x, drive, w, out, dt):
     status, changed, event, ep, ed, ew = _solve(prm, cfg, xp, drive, w, out, dt, alpha - om, gam)
     if status != STATUS_OK:
         return status
-    if not changed and x[IEVT] <= 0.0 and event:
-        # a relief, make-up valve or void switches within the step: HYD_EVENT_SUBSTEPS BDF2
-        # substeps (variable step: ratio 1 / HYD_EVENT_SUBSTEPS, then 1); the next full step
-        # restarts with backward Euler (ratio beyond BDF_MAX_RATIO)
-        hs = dt / HYD_EVENT_SUBSTEPS
-        w.counts[CNT_HYD_EVENT] += HYD_EVENT_SUBSTEPS
-        for _ in range(HYD_EVENT_SUBSTEPS):
+    nh = event_substeps(dt, HYD_EVENT_SUBSTEP_LENGTH)
+    if not changed and not tail and event and nh > 1:
+        # a relief, make-up valve or void switches within the step: nh BDF2 substeps of at
+        # most HYD_EVENT_SUBSTEP_LENGTH (variable step: ratio 1 / nh, then 1); the next full
+        # step restarts with backward Euler (ratio beyond BDF_MAX_RATIO)
+        hs = dt / nh
+        w.counts[CNT_HYD_EVENT] += nh
+        for _ in range(nh):
             a, g, o = bdf_coefficients(x, hs)
             predict(x, xp, o)
             status, _c, _e, ep, ed, ew = _solve(prm, cfg, xp, drive, w, out, hs, a - o, g)
@@ -440,14 +464,16 @@ def step(prm, cfg, x, drive, w, out, dt):
                 return status
         return STATUS_OK
     if changed:
-        x[IEVT] = EVENT_TAIL_STEPS
-    elif x[IEVT] > 0.0:
-        x[IEVT] -= 1.0
+        x[IEVT] = EVENT_TAIL_TIME
+    elif tail:
+        x[IEVT] -= dt
     else:
+        x[IEVT] = 0.0
         return _commit(prm, x, xp, drive, w, out, dt, alpha, gam, ep, ed, ew)
-    hs = dt / EVENT_SUBSTEPS
-    w.counts[CNT_CONTACT_EVENT] += EVENT_SUBSTEPS
-    for _ in range(EVENT_SUBSTEPS):
+    ne = event_substeps(dt, EVENT_SUBSTEP_LENGTH)
+    hs = dt / ne
+    w.counts[CNT_CONTACT_EVENT] += ne
+    for _ in range(ne):
         predict(x, xp, 0.0)
         status, _c, _e, ep, ed, ew = _solve(prm, cfg, xp, drive, w, out, hs, 0.0, 1.0)
         if status != STATUS_OK:

@@ -33,7 +33,8 @@ LDD       1           drum rate dL_d/dt, m/s
 PS        4           pump-line pressures P_s, Pa (algebraic; kept as the solver's start value)
 EN        4           energy integrals, J: pump (P_s - P_e) Q, orifice and relief dissipation,
                       actuator work of the gauge pressures, spare
-EVENT_STEPS 1         steps still to be split into substeps after a contact event (integrator)
+EVENT_TAIL 1          time still to be split into substeps after a contact event, s (the
+                      integrator's ``EVENT_TAIL_TIME``; 0 outside an event's tail)
 HIST_V    14          BDF2 history: the previous step's velocity increment (V and the drum rate)
 HIST_Q    14          BDF2 history: the previous step's position increment in velocity
                       coordinates, but the base's translation in world coordinates (m): [0:3]
@@ -149,7 +150,7 @@ STATE_FIELDS = (
     ("LDD", 1),
     ("PS", NFUN),
     ("EN", 4),
-    ("EVENT_STEPS", 1),
+    ("EVENT_TAIL", 1),
     ("HIST_V", NVE),
     ("HIST_Q", NVE),
     ("HIST_P", NCH),
@@ -171,7 +172,7 @@ ILD = _XO["LD"]
 ILDD = _XO["LDD"]
 IPS = _XO["PS"]
 IEN = _XO["EN"]
-IEVT = _XO["EVENT_STEPS"]
+IEVT = _XO["EVENT_TAIL"]
 IHV = _XO["HIST_V"]
 IHQ = _XO["HIST_Q"]
 IHP = _XO["HIST_P"]
@@ -199,7 +200,7 @@ LD = ILD
 LDD = ILDD
 PS = _XS["PS"]
 EN = _XS["EN"]
-EVENT_STEPS = IEVT
+EVENT_TAIL = IEVT
 HIST_V = _XS["HIST_V"]
 HIST_Q = _XS["HIST_Q"]
 HIST_P = _XS["HIST_P"]
@@ -285,7 +286,8 @@ DRIVEN = (0, 1, 2, 6)
 # ---- the integrator's event counters (Work.counts; they never change the results)
 #: names of the counters, in order: physics steps taken; backward-Euler restarts (a step with
 #: no usable BDF2 history: after a reset, a load drop, a hydraulic event); substeps of contact
-#: events (EVENT_SUBSTEPS each, the event step and its tail); substeps of hydraulic events
+#: events (the event step and its tail, each split into substeps of at most the integrator's
+#: EVENT_SUBSTEP_LENGTH); substeps of hydraulic events
 EVENT_COUNTS = ("physics steps", "restarts", "contact-event substeps", "hydraulic-event substeps")
 CNT_STEPS = 0
 CNT_RESTARTS = 1
