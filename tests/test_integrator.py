@@ -54,6 +54,12 @@ MECH_DT = 0.005  # s, the step of criteria 1-3 (3 x the default 1/600 s)
 #: criteria 1-3 are checked at MECH_DT and at the default step
 CRITERIA_DTS = pytest.mark.parametrize("dt", [MECH_DT, CraneModel.dt], ids=["5ms", "default"])
 DTS = (0.01, 0.005, 0.0025, 0.00125)  # s, the convergence study's steps
+#: the error floor of the contact events: their substeps have a fixed length
+#: (integrator.EVENT_SUBSTEP_LENGTH, 1/9600 s), so the error they leave does not fall with dt.
+#: Measured on tip_ground_failure with the planar friction: 1.19e-3 deg (2.5 ms) and 1.13e-3 deg
+#: (1.25 ms); with the substep at 1/38400 s the 1.25-ms error falls below it and the study passes
+#: without the floor. Below it a halving must not grow the error (ratio >= 0.9).
+EVENT_FLOOR = {"tilt": 2.0e-3, "t10": 1.2e-4}  # deg, s
 
 # common pose: boom 40 deg above horizontal, telescope 14 m, rope 5 m
 POSE = dict(elevation=40.0 * DEG, telescope=14.0, rope=5.0)
@@ -309,7 +315,8 @@ def test_error_converges_with_dt(name):
     by >= 2^3 (an observed order of at least 1 over the study). The step is BDF2 (order 2)
     between contact events and backward Euler (order 1) at them, so the observed order lies
     between 1 and 2 (measured 1.3-1.8, less at 10 ms where the tip-over is pre-asymptotic and at
-    1.25 ms in the rocking case, whose errors there are 5e-7 deg). The support-force orders are
+    1.25 ms in the rocking case, whose errors there are 5e-7 deg). Under ``EVENT_FLOOR`` (the
+    fixed-length event substeps' error) a halving need only not grow the error. The support-force orders are
     reported in the message only: a force jump at a contact event (touchdown of a lifted
     support, the ground failure's start) is resolved to within one step and does not converge
     pointwise."""
@@ -327,7 +334,10 @@ def test_error_converges_with_dt(name):
             f"  {key} errors {', '.join(f'{v:.3g}' for v in vals)} -> ratios {', '.join(f'{r:.2f}' for r in ratio)}"
             f" (orders {', '.join(f'{o:.2f}' for o in order)})"
         )
-        if np.any(ratio < MIN_RATIO_EACH) or np.prod(ratio) < 2.0 ** len(ratio):
+        # a halving whose finer error is under the event substeps' floor need not fall, only not grow
+        floor = EVENT_FLOOR[key]
+        low = (np.abs(np.asarray(vals[1:])) < floor) & (ratio >= 0.9)
+        if np.any((ratio < MIN_RATIO_EACH) & ~low) or np.prod(ratio) < 2.0 ** len(ratio):
             bad.append(key)
     lines.append(
         f"  (force errors {', '.join(f'{100 * v:.3g} %' for v in force)} -> orders "

@@ -11,29 +11,35 @@ from crane_env.physics.buffers import PARAM_SHAPES, WORK_SHAPES, flat_params, fl
 from crane_env.physics.model import pack, reference
 
 STATE = dict(
-    IQ=0, IV=15, IZ=28, IS=48, ITF=56, IT=64, IPAY=65, IXSP=66, IPCH=70, IQP=78, ILD=79, ILDD=80, IPS=81, IEN=85,
-    IEVT=89, IHV=90, IHQ=104, IHP=118, IHDT=126, IVV=127, NX=135, NQ=15, NV=13, NVE=14,
+    IQ=0, IV=15, IZ=28, IS=90, ITF=98, IT=106, IPAY=107, IXSP=108, IPCH=112, IQP=120, ILD=121, ILDD=122, IPS=123,
+    IEN=127, IEVT=131, IHV=132, IHQ=146, IHP=160, IHDT=168, IVV=169, NX=177, NQ=15, NV=13, NVE=14,
     IQARM=7, IQROPE=10, IQHOIST=14, VJ0=6, VROPE=9, VHOIST=12,
 )  # fmt: skip
 STATE_SLICES = dict(
     Q=(0, 15), Q_POS=(0, 3), Q_QUAT=(3, 7), Q_ARM=(7, 10), Q_ROPE=(10, 14), V=(15, 28), V_LIN=(15, 18),
-    V_ANG=(18, 21), V_ARM=(21, 24), V_ROPE=(24, 27), V_JOINTS=(21, 28), Z=(28, 48), S=(48, 56), TF=(56, 64),
-    XSP=(66, 70), PCH=(70, 78), PS=(81, 85), EN=(85, 89), HIST_V=(90, 104), HIST_Q=(104, 118), HIST_P=(118, 126),
-    VV=(127, 135),
+    V_ANG=(18, 21), V_ARM=(21, 24), V_ROPE=(24, 27), V_JOINTS=(21, 28), Z=(28, 90), S=(90, 98), TF=(98, 106),
+    XSP=(108, 112), PCH=(112, 120), PS=(123, 127), EN=(127, 131), HIST_V=(132, 146), HIST_Q=(146, 160),
+    HIST_P=(160, 168), VV=(169, 177),
 )  # fmt: skip
 STATE_INDICES = dict(
-    T=64, PAYLOAD=65, QP=78, LD=79, LDD=80, EVENT_STEPS=89, HIST_DT=126, Q_HOIST=14, V_HOIST=27,
+    T=106, PAYLOAD=107, QP=120, LD=121, LDD=122, EVENT_TAIL=131, HIST_DT=168, Q_HOIST=14, V_HOIST=27,
     STATUS_OK=0, STATUS_NONFINITE=1, STATUS_SINGULAR=2, STATUS_ENERGY=3,
+)  # fmt: skip
+# the contacts: 8 supports, the load, the boom tip, the hull (carrier 8, superstructure 8, boom 3, telescope 2)
+CONTACTS = dict(
+    NC=31, NS=8, IC_LOAD=8, IC_TIP=9, IC_CARRIER=10, IC_CABIN=18, IC_BOOM=26, IC_TELESCOPE=29, IC_HULL=10, NHULL=21,
+    NHG=4,
 )  # fmt: skip
 DRIVE = dict(DRIVE_MODE=0, DRIVE_T0=1, ND=14)
 DRIVE_SLICES = dict(DRIVE_QREF=(2, 6), DRIVE_QDREF=(6, 10), DRIVE_TAUFF=(10, 14), DRIVE_VOLTAGE=(2, 6))
 OUT = dict(
-    IFN=0, IFT=10, IROPE=30, ITAU=31, IGY=35, ISTATUS=43, IHPS=44, IHQI=48, IHQO=52, IHQE=56, IHX=60, IHXD=64,
-    IHPUMPQ=68, IHPSUM=69, IHPOWER=70, NOUT=71, ROPE_TENSION=30, STATUS=43, H_PUMPQ=68, H_PSUM=69, H_POWER=70,
+    IFN=0, IFT=31, IROPE=93, ITAU=94, IGY=98, ISTATUS=106, IHPS=107, IHQI=111, IHQO=115, IHQE=119, IHX=123,
+    IHXD=127, IHPUMPQ=131, IHPSUM=132, IHPOWER=133, NOUT=134, ROPE_TENSION=93, STATUS=106, H_PUMPQ=131, H_PSUM=132,
+    H_POWER=133,
 )  # fmt: skip
 OUT_SLICES = dict(
-    FN=(0, 10), FT=(10, 30), TAU_DRIVE=(31, 35), GROUND_Y=(35, 43), H_PS=(44, 48), H_QI=(48, 52), H_QO=(52, 56),
-    H_QE=(56, 60), H_X=(60, 64), H_XD=(64, 68),
+    FN=(0, 31), FT=(31, 93), TAU_DRIVE=(94, 98), GROUND_Y=(98, 106), H_PS=(107, 111), H_QI=(111, 115),
+    H_QO=(115, 119), H_QE=(119, 123), H_X=(123, 127), H_XD=(127, 131),
 )  # fmt: skip
 HYD = dict(
     H_QMAX=0, H_TAUP=1, H_PREL=2, H_PPORT=3, H_KREL=4, H_PE=5, H_BETA=6, H_K=7, H_DRUM_M=8, H_DRUM_R=9, H_ROPE_K=10,
@@ -45,7 +51,9 @@ HYD = dict(
 )  # fmt: skip
 
 
-@pytest.mark.parametrize("module, expected", [(L, STATE), (L, STATE_INDICES), (L, DRIVE), (L, OUT), (HM, HYD)])
+@pytest.mark.parametrize(
+    "module, expected", [(L, STATE), (L, STATE_INDICES), (L, CONTACTS), (L, DRIVE), (L, OUT), (HM, HYD)]
+)
 def test_integer_offsets_keep_their_values(module, expected):
     for name, value in expected.items():
         got = getattr(module, name)

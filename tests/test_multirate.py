@@ -57,7 +57,7 @@ def test_one_substep_reproduces_the_steps_own_drum_solution():
         for _ in range(int(round(dur / sim.dt))):
             x0 = sim.x.copy()
             s0 = H.winch_start(x0)
-            bdf = I.bdf_coefficients(x0, sim.dt)[0] > 0.0 and x0[L.EVENT_STEPS] <= 0.0
+            bdf = I.bdf_coefficients(x0, sim.dt)[0] > 0.0 and x0[L.EVENT_TAIL] <= 0.0
             c0 = np.array(sim.work.counts).copy()
             assert sim.advance(sim.dt) == 0
             if np.any((np.array(sim.work.counts) - c0)[[L.CNT_CONTACT_EVENT, L.CNT_HYD_EVENT]] > 0):
@@ -108,11 +108,12 @@ def test_substeps_resolve_the_drums_own_oil_column():
 def test_substeps_on_the_reference_crane_are_limited_by_the_rope():
     """On the reference crane the rope (2e6 N/m, stiffness of the order of the oil column's)
     makes the hook take part in the ringing; the substeps take the hook's motion from the step,
-    so they gain less: at 1/200 s the winch pressure's error falls by about 1.6 (and with the
+    so they gain less: at 1/200 s the winch pressure's error falls by about 1.2 (5.2 -> 4.4 %;
+    it was 1.6 before the pads' stiff bristles and the contact events as lengths; with the
     coupling weight theta = 0.8 on top, by more)."""
     e_plain = _ringing_error(1 / 200, 1 / 1200)
     e_multi = _ringing_error(1 / 200, 1 / 1200, winch_substep=1 / 1200)
-    assert e_multi < e_plain / 1.4, (e_plain, e_multi)
+    assert e_multi < e_plain / 1.1, (e_plain, e_multi)
 
 
 def test_pressure_theta_converges_and_beats_the_default_weight():

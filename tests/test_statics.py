@@ -242,12 +242,18 @@ def test_a_machine_that_cannot_stand_unloaded_is_not_settled_nor_left_tipped():
     assert sim.tilt < 1e-9
 
 
-def test_a_rope_that_would_push_is_not_a_settled_start():
-    """A rope longer than the boom tip is high presses the hook into the ground: the statics hold
-    the rope's length, so the balance found leans on a rope that pushes, which a drum cannot do."""
+def test_a_rope_longer_than_the_tip_is_high_rests_the_load_on_the_ground():
+    """A rope longer than the boom tip is high would press the hook into the ground: the start
+    stands the hook and load on the ground instead (``statics.rest_load``), the rope slack, so
+    the balance is a settled start that leans on no rope that pushes, and it stays still."""
     sim = Simulator()
     sim.reset(swing=math.pi, elevation=15 * DEG, telescope=10.0, rope=8.0, payload=1000.0, settle=False)
     assert sim.hook_position[2] < 0.0
     sim.reset(swing=math.pi, elevation=15 * DEG, telescope=10.0, rope=8.0, payload=1000.0)
-    assert sim.load_ground_force > 0.0
-    assert not sim.settled
+    weight = (sim.params.body_mass[L.IB_HOOK] + 1000.0) * abs(sim.params.gravity[2])
+    assert sim.settled
+    assert sim.load_ground_force == pytest.approx(weight, rel=1e-9)
+    assert sim.out[L.ROPE_TENSION] == 0.0
+    hook = sim.hook_position.copy()
+    sim.advance(1.0)
+    assert np.linalg.norm(sim.hook_position - hook) < 1e-6 and sim.tilt < 1e-3

@@ -33,6 +33,7 @@ import numpy as np
 from crane_env.physics._jit import njit
 from crane_env.physics.dynamics import rope_chart
 from crane_env.physics.state import (
+    IC_HULL,
     IC_LOAD,
     IC_TIP,
     IFN,
@@ -48,6 +49,7 @@ from crane_env.physics.state import (
     IV,
     IXSP,
     NB,
+    NC,
     NS,
     VJ0,
 )
@@ -150,7 +152,8 @@ def _hull(cpos, loaded, hull):
 
 @njit
 def stability(cpos, out, com, hull):
-    """Stability measures from the support forces in ``out`` and contact points ``cpos`` (10, 3).
+    """Stability measures from the support forces in ``out`` and contact points ``cpos`` (NC, 3;
+    the supports' rows are read).
 
     Returns (margin m, force_angle N rad, cop_x, cop_y, n_hull); ``hull`` (8,) int receives the
     support indices of the polygon, counter-clockwise. ``com`` (3,) is the machine's centre of
@@ -276,6 +279,7 @@ MEASURES = (
     ("payload", 1, "kg"),
     ("tip_ground_force", 1, "N"),  # boom head on the ground
     ("load_ground_force", 1, "N"),  # hook/load on the ground
+    ("hull_ground_force", 1, "N"),  # carrier, superstructure and boom length on the ground (summed)
     ("rope_tension", 1, "N"),
     ("time", 1, "s"),
 )
@@ -311,6 +315,7 @@ M_SPOOLS = _M_OFF["spools"]
 M_PAYLOAD = _M_OFF["payload"]
 M_TIP_GROUND_FORCE = _M_OFF["tip_ground_force"]
 M_LOAD_GROUND_FORCE = _M_OFF["load_ground_force"]
+M_HULL_GROUND_FORCE = _M_OFF["hull_ground_force"]
 M_ROPE_TENSION = _M_OFF["rope_tension"]
 M_TIME = _M_OFF["time"]
 
@@ -406,5 +411,9 @@ def measure(prm, x, out, w, com, hull, m):
     m[M_PAYLOAD] = x[IPAY]
     m[M_TIP_GROUND_FORCE] = out[IFN + IC_TIP]
     m[M_LOAD_GROUND_FORCE] = out[IFN + IC_LOAD]
+    fh = 0.0
+    for c in range(IC_HULL, NC):
+        fh += out[IFN + c]
+    m[M_HULL_GROUND_FORCE] = fh
     m[M_ROPE_TENSION] = out[IROPE]
     m[M_TIME] = x[IT]
