@@ -1,4 +1,4 @@
-"""Compare crane policies: ``python evaluate.py --env CraneRecover-v0 --policies no-action,drop-load``
+"""Compare crane policies: ``python evaluate.py --env CraneRecover-v1 --policies no-action,drop-load``
 (see agents.evaluation)."""
 
 import sys

@@ -1,4 +1,4 @@
-"""Train a crane operator: ``python train.py --env CraneRecover-v0 --algo ppo`` (see agents.training)."""
+"""Train a crane operator: ``python train.py --env CraneRecover-v1 --algo ppo`` (see agents.training)."""
 
 import sys
 

@@ -119,7 +119,7 @@ def parse_policies(text: str, which: str = "best") -> list[tuple[str, str]]:
 
 def default_policies(env_id: str) -> str:
     """The scripted responses for the env and its bundled policy (agents/pretrained/<env>/model.zip)."""
-    names = "no-action,stop,drop-load,raise-boom,retract-raise" if env_id == "CraneRecover-v0" else "lift,lift-limited"
+    names = "no-action,stop,drop-load,raise-boom,retract-raise" if "Recover" in env_id else "lift,lift-limited"
     bundled = os.path.join(PRETRAINED_DIR, env_id, "model.zip")
     return names + (f",{bundled}" if os.path.exists(bundled) else "")
 
@@ -393,7 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
             "results: <out>/<env>/results.csv, results.json, episodes.csv, bars.png, history_seed*.png"
         ),
     )
-    p.add_argument("--env", default="CraneRecover-v0", help=f"env id: {', '.join(ENV_IDS)}")
+    p.add_argument("--env", default="CraneRecover-v1", help=f"env id: {', '.join(ENV_IDS)}")
     p.add_argument(
         "--policies",
         default=None,

@@ -206,14 +206,14 @@ class RetractAndRaise(TiltResponse):
 
 class DropLoadOnTilt(TiltResponse):
     """Release the payload (action 4 > 0) once the tilt exceeds 15 deg (case study 1, second
-    scenario); valves closed. Needs the 5-action env (CraneRecover-v0's ``release_action``)."""
+    scenario); valves closed. Needs the 5-action env (CraneRecover's ``release_action``)."""
 
     default_threshold_deg = 15.0
 
     def __init__(self, env_or_structure: Any, scales: Any = None, threshold_deg: float | None = None, **kw):
         super().__init__(env_or_structure, scales, threshold_deg, **kw)
         if self.n_actions != 5:
-            raise ValueError("DropLoadOnTilt needs the release action (5 actions: CraneRecover-v0)")
+            raise ValueError("DropLoadOnTilt needs the release action (5 actions: CraneRecover-v0 or -v1)")
 
     def response(self, a):
         a[4] = 1.0
@@ -221,7 +221,7 @@ class DropLoadOnTilt(TiltResponse):
 
 
 class LiftOperator(ScriptedOperator):
-    """Phased closed-loop lift for CraneLift-v0: hoist, transfer with anti-sway, lower.
+    """Phased closed-loop lift for CraneLift: hoist, transfer with anti-sway, lower.
 
     Reads target minus hook (world x, y, z), the swing angle and rate, boom elevation and rate,
     telescope and rate, rope length and the rope sway, nothing else. The load's offset from the
@@ -309,7 +309,7 @@ class LiftOperator(ScriptedOperator):
         super().__init__(env_or_structure, scales, **kw)
         for n in ("target_dx", "target_dy", "target_dz"):
             if not self.obs.has(n):
-                raise ValueError("LiftOperator needs the Lift observation (target_dx, dy, dz): use CraneLift-v0")
+                raise ValueError("LiftOperator needs the Lift observation (target_dx, dy, dz): use CraneLift-v0 or -v1")
         positive = dict(
             horizon=horizon,
             tip_speed=tip_speed,

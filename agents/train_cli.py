@@ -279,11 +279,11 @@ def build_parser() -> argparse.ArgumentParser:
             f"scripted operators (--residual): {', '.join(POLICY_NAMES)}\n"
             "the run folder: <out>/<env>/<algo>_s<seed>_<k>, printed first; Ctrl-C, SIGTERM or SIGHUP\n"
             "stop the training, save the model and exit 0 with the summary.\n"
-            "example: python train.py --env CraneRecover-v0 --timesteps 200000 "
+            "example: python train.py --env CraneRecover-v1 --timesteps 200000 "
             "--env-kwargs 'reward_weights:{release: 50}'"
         ),
     )
-    p.add_argument("--env", default="CraneRecover-v0", help=f"env id: {', '.join(ENV_IDS)}")
+    p.add_argument("--env", default="CraneRecover-v1", help=f"env id: {', '.join(ENV_IDS)}")
     p.add_argument("--algo", default="ppo", help=f"algorithm: {', '.join(ALGOS)}")
     p.add_argument("--timesteps", type=int, default=None, help="total env steps (default: n_timesteps of the yml)")
     p.add_argument("--seed", type=int, default=0, help="seed of the algorithm and of the training envs (>= 0)")

@@ -233,7 +233,7 @@ def record(args: argparse.Namespace) -> dict:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description="Write MP4s of crane episodes, scripted and learned side by side.")
-    p.add_argument("--env", default="CraneRecover-v0")
+    p.add_argument("--env", default="CraneRecover-v1")
     p.add_argument(
         "--policies",
         default="no-action,drop-load",

@@ -7,10 +7,12 @@ imported when an id is first made.
 
 from __future__ import annotations
 
-#: id -> (task, max_episode_steps)
+#: id -> (task, max_episode_steps, task version: CraneEnv's ``version``)
 ENV_SPECS = {
-    "CraneLift-v0": ("lift", 600),
-    "CraneRecover-v0": ("recover", 300),
+    "CraneLift-v0": ("lift", 600, 0),
+    "CraneRecover-v0": ("recover", 300, 0),
+    "CraneLift-v1": ("lift", 600, 1),
+    "CraneRecover-v1": ("recover", 300, 1),
 }
 ENV_IDS = tuple(ENV_SPECS)
 ENTRY_POINT = "crane_env.envs.crane:CraneEnv"
@@ -21,6 +23,8 @@ def register_envs() -> None:
     point)."""
     import gymnasium as gym
 
-    for env_id, (task, steps) in ENV_SPECS.items():
+    for env_id, (task, steps, version) in ENV_SPECS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=ENTRY_POINT, kwargs={"task": task}, max_episode_steps=steps)
+            gym.register(
+                id=env_id, entry_point=ENTRY_POINT, kwargs={"task": task, "version": version}, max_episode_steps=steps
+            )

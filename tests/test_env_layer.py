@@ -121,16 +121,20 @@ def test_each_reward_term_follows_its_formula_from_the_simulator_state(env_id):
         tilt = sim.tilt
         margin = min(sim.stability().margin, MARGIN_CAP)
         sway = sim.sway
+        v1 = env.version >= 1  # v1 bounds the tilt (at the limit), the sway (cap 1) and the progress (1 m)
+        rel = min(tilt / env.tilt_limit, 1.0) if v1 else tilt / env.tilt_limit
+        sw = (sway[0] / 0.2) ** 2 + (sway[1] / 0.2) ** 2
         expected = {
-            "reward_tilt": -w.tilt * (tilt / env.tilt_limit) ** 2,
+            "reward_tilt": -w.tilt * rel**2,
             "reward_margin": -w.margin * max(0.0, w.margin_threshold - margin),
-            "reward_sway": -w.sway * ((sway[0] / 0.2) ** 2 + (sway[1] / 0.2) ** 2),
+            "reward_sway": -w.sway * (min(sw, 1.0) if v1 else sw),
             "reward_effort": -w.effort * float(np.sum(ac[:4] ** 2)),
             "reward_overturn": -w.overturn * float(info["overturned"]),
         }
         if env.task_name == "lift":
             dist = float(np.linalg.norm(np.array(env.scenario.target) - sim.hook_position))
-            expected["reward_progress"] = w.progress * (prev_dist - dist)
+            gained = prev_dist - dist
+            expected["reward_progress"] = w.progress * (float(np.clip(gained, -1.0, 1.0)) if v1 else gained)
             expected["reward_success"] = w.success * float(dist < env.target_tolerance and max(abs(sway)) < 0.0349066)
             prev_dist = dist
         else:

@@ -29,9 +29,10 @@ def test_gymnasium_check_env_passes_without_warnings(env_id):
 def test_sb3_check_env(env_id):
     from stable_baselines3.common.env_checker import check_env
 
+    env = gym.make(env_id).unwrapped  # (a -v0 id warns that -v1 is newer: Gymnasium's own check)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        check_env(gym.make(env_id).unwrapped, warn=True)
+        check_env(env, warn=True)
 
 
 def _rollout(env, seed, n=60):

@@ -119,7 +119,7 @@ def test_help_shows_defaults_and_the_policy_names():
 
     train, evaluate = (" ".join(p().format_help().split()) for p in (build_parser, eval_parser))
     for text in (train, evaluate):
-        assert "(default: CraneRecover-v0)" in text and all(n in text for n in POLICY_NAMES)
+        assert "(default: CraneRecover-v1)" in text and all(n in text for n in POLICY_NAMES)
     assert "(default: 200)" in evaluate and "(default: runs)" in train
 
 

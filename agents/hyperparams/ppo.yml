@@ -2,7 +2,7 @@
 # Starting points: rl-baselines3-zoo hyperparams/ppo.yml for continuous-control envs with
 # VecNormalize (e.g. BipedalWalker-v3 / MuJoCo entries); not tuned on the crane envs yet.
 # train.py caps n_envs at the CPUs it may use unless --n-envs (or --hyperparams n_envs:N) says.
-CraneRecover-v0:
+CraneRecover-v0: &cranerecover
   n_timesteps: 2000000
   policy: MlpPolicy
   n_envs: 8
@@ -16,7 +16,7 @@ CraneRecover-v0:
   learning_rate: 0.0003
   clip_range: 0.2
   policy_kwargs: {net_arch: [256, 256], log_std_init: -1.0}
-CraneLift-v0:
+CraneLift-v0: &cranelift
   n_timesteps: 3000000
   policy: MlpPolicy
   n_envs: 8
@@ -30,3 +30,7 @@ CraneLift-v0:
   learning_rate: 0.0003
   clip_range: 0.2
   policy_kwargs: {net_arch: [256, 256], log_std_init: -1.0}
+# v1 (the tasks of issue 14) starts from the same hyperparameters
+CraneRecover-v1: *cranerecover
+# v1 (the tasks of issue 14) starts from the same hyperparameters
+CraneLift-v1: *cranelift

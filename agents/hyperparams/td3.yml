@@ -1,7 +1,7 @@
 # TD3 hyperparameters keyed by env id (rl-baselines3-zoo layout, plain maps).
 # Starting points: rl-baselines3-zoo hyperparams/td3.yml MuJoCo entries (normal action noise
 # sigma 0.1, learning_starts 10000); not tuned on the crane envs yet.
-CraneRecover-v0:
+CraneRecover-v0: &cranerecover
   n_timesteps: 1000000
   policy: MlpPolicy
   n_envs: 1
@@ -16,7 +16,7 @@ CraneRecover-v0:
   noise_type: normal
   noise_std: 0.1
   policy_kwargs: {net_arch: [400, 300]}
-CraneLift-v0:
+CraneLift-v0: &cranelift
   n_timesteps: 1000000
   policy: MlpPolicy
   n_envs: 1
@@ -31,3 +31,7 @@ CraneLift-v0:
   noise_type: normal
   noise_std: 0.1
   policy_kwargs: {net_arch: [400, 300]}
+# v1 (the tasks of issue 14) starts from the same hyperparameters
+CraneRecover-v1: *cranerecover
+# v1 (the tasks of issue 14) starts from the same hyperparameters
+CraneLift-v1: *cranelift

@@ -21,6 +21,7 @@ from crane_env.envs.observation import COMMON, MARGIN_CAP, OBS_BOUND, observe_co
 from crane_env.envs.sampler import PREROLL, ScenarioSampler
 from crane_env.envs.scenario import RewardWeights, Scenario, ScenarioRanges
 from crane_env.envs.tasks import TASKS, Task
+from crane_env.envs.tasks.base import check_version
 from crane_env.physics import Simulator, reference
 from crane_env.physics.measures import (
     M_HULL_GROUND_FORCE,
@@ -172,9 +173,14 @@ class CraneEnv(gym.Env):
         render_width: int = 640,
         render_height: int = 480,
         camera=None,
+        version: int = 0,
+        difficulty: str = "standard",
     ):
         if task not in TASKS:
             raise ValueError(f"task must be one of {tuple(TASKS)}, got {task!r}")
+        check_version(version, difficulty)
+        self.version = int(version)
+        self.difficulty = difficulty
         if model is not None and not isinstance(model, CraneModel):
             raise ValueError(f"model must be a CraneModel, got {type(model).__name__}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -193,13 +199,14 @@ class CraneEnv(gym.Env):
                 )
             return dataclasses.replace(default, **{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
-        default_ranges = self.task.default_ranges().for_model(self.base_model)
+        default_ranges = self.task.default_ranges(self.version, difficulty).for_model(self.base_model)
+        default_weights = RewardWeights.for_version(self.version)
         if isinstance(ranges, dict):  # over the task's default ranges
             ranges = from_dict("ranges", ranges, default_ranges)
         if isinstance(reward_weights, dict):
-            reward_weights = from_dict("reward_weights", reward_weights, RewardWeights())
+            reward_weights = from_dict("reward_weights", reward_weights, default_weights)
         self.ranges = ranges if ranges is not None else default_ranges
-        self.weights = reward_weights if reward_weights is not None else RewardWeights()
+        self.weights = reward_weights if reward_weights is not None else default_weights
         if not isinstance(self.ranges, ScenarioRanges):
             raise ValueError(f"ranges must be a ScenarioRanges, got {type(self.ranges).__name__}")
         if not isinstance(self.weights, RewardWeights):
@@ -223,6 +230,8 @@ class CraneEnv(gym.Env):
         self.release_action = self.task.release_by_default if release_action is None else bool(release_action)
         self.render_mode = render_mode
         self.sampler = ScenarioSampler(self.base_model, self.ranges, self.task, self.sim)
+        # ranges whose draws cannot give an episode are refused now, not at some later reset
+        self.sampler.probe()
         n_act = 5 if self.release_action else 4
         self.action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
         entries = COMMON + self.task.observation_extras
@@ -262,11 +271,11 @@ class CraneEnv(gym.Env):
         return min(float(self.sim.measures[M_MARGIN]), MARGIN_CAP)
 
     @staticmethod
-    def default_ranges(task: str) -> ScenarioRanges:
-        """The scenario ranges a task draws from by default."""
+    def default_ranges(task: str, version: int = 0, difficulty: str = "standard") -> ScenarioRanges:
+        """The scenario ranges a task draws from by default at a version and difficulty."""
         if task not in TASKS:
             raise ValueError(f"task must be one of {tuple(TASKS)}, got {task!r}")
-        return TASKS[task].default_ranges()
+        return TASKS[task].default_ranges(version, difficulty)
 
     def observation_table(self) -> list[tuple[int, str, str, float]]:
         """(index, name, unit, scale) of every observation entry of this env's task."""
@@ -314,6 +323,8 @@ class CraneEnv(gym.Env):
         self._released = False
         self._overturned = False
         self._boom_down = False
+        self._terminated = False
+        self._success = False
         self._sim_error = ""
         self._prev_sway[:] = sim.measures[M_SWAY : M_SWAY + 2]
         self.task.begin_episode()
@@ -349,6 +360,9 @@ class CraneEnv(gym.Env):
         a = np.minimum(np.maximum(a, -1.0), 1.0)
         if self.scenario is None:
             raise RuntimeError("call reset() before step()")
+        if self._terminated and self.version >= 1:
+            # v1: the terminal state is absorbing (no physics, no reward; see _finish_step)
+            return a, False, False
         sim = self.sim
         released_now = False
         if self.release_action and a[4] > 0.0 and sim.payload > 0.0:
@@ -360,6 +374,13 @@ class CraneEnv(gym.Env):
 
     def _finish_step(self, a: np.ndarray, released_now: bool):
         """Observation, reward terms, termination and info after the physics of a step."""
+        if self._terminated and self.version >= 1:
+            # a step after termination (Gymnasium leaves it undefined: call reset): v1 stays in
+            # the terminal state, reward 0 and every term 0, terminated again
+            info = self._info({f"reward_{k}": 0.0 for k in self.task.reward_names})
+            info["is_success"] = self._success
+            info["after_termination"] = True
+            return self._last_obs.astype(np.float32), 0.0, True, False, info
         sim = self.sim
         status = sim.status
         if status != 0:
@@ -384,6 +405,8 @@ class CraneEnv(gym.Env):
         reward = float(sum(terms.values()))
         terminated = bool(overturned or success or self._sim_error)
         self._overturned = overturned
+        self._terminated = terminated
+        self._success = bool(success)
         info = self._info(terms)
         info["is_success"] = bool(success)
         return obs.astype(np.float32), reward, terminated, False, info

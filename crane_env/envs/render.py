@@ -334,7 +334,7 @@ def _bench(argv=None) -> int:  # pragma: no cover - a command
     import crane_env  # noqa: F401
 
     p = argparse.ArgumentParser(description="Time the rgb_array frames and write a sample PNG.")
-    p.add_argument("--env", default="CraneRecover-v0")
+    p.add_argument("--env", default="CraneRecover-v1")
     p.add_argument("--width", type=int, default=640)
     p.add_argument("--height", type=int, default=480)
     p.add_argument("--camera", default="default")

@@ -7,10 +7,12 @@ from dataclasses import replace
 
 import numpy as np
 
-from crane_env.envs.scenario import FRICTION_LEVELS, Scenario, ScenarioRanges, uniform
+from crane_env.envs.scenario import FRICTION_LEVELS, PAD_MU_C_RATIO, Scenario, ScenarioRanges, uniform
 from crane_env.physics import Ground, Simulator, poses
 from crane_env.physics.model import N_SUPPORTS, CraneModel, Gravity
 
+#: the outrigger pads are the first supports (model.SUPPORT_NAMES: a-d, then the wheels)
+N_OUTRIGGERS = 4
 #: the hook must hang at least this high above the ground at the start, m
 MIN_HOOK_HEIGHT = 1.0
 #: payloads below this are not drawn (a start pose whose static limit allows less is redrawn), kg
@@ -45,6 +47,27 @@ class ScenarioSampler:
         (:func:`crane_env.physics.poses.hook_position`)."""
         return poses.hook_position(self.base_model, swing, elevation, telescope, rope)
 
+    #: draws of the construction-time probe (``probe``) and its seed
+    PROBE_DRAWS = 8
+    PROBE_SEED = 12345
+
+    def probe(self) -> None:
+        """Refuse ranges that cannot give episodes, at construction: ``PROBE_DRAWS`` scenarios
+        drawn with a fixed seed (not the env's generator: the env's draws are unchanged), the
+        first set up on the simulator. ValueError naming the ranges' fields otherwise."""
+        rng = np.random.default_rng(self.PROBE_SEED)
+        try:
+            scenarios = [self.sample(rng) for _ in range(self.PROBE_DRAWS)]
+            sc = scenarios[0]
+            self.sim.set_model(self.model_for(sc))
+            self.sim.reset(
+                swing=sc.swing, elevation=sc.elevation, telescope=sc.telescope, rope=sc.rope, payload=sc.payload
+            )
+        except (ValueError, RuntimeError) as e:
+            raise ValueError(f"these ScenarioRanges cannot give an episode: {e}") from None
+        if not np.all(np.isfinite(self.sim.measures)):
+            raise ValueError(f"these ScenarioRanges give a start that is not finite: {self.ranges}")
+
     def sample(self, rng: np.random.Generator) -> Scenario:
         """One episode's scenario (every draw from ``rng``)."""
         r, sim, task = self.ranges, self.sim, self.task
@@ -73,8 +96,12 @@ class ScenarioSampler:
         levels = list(r.friction)
         level = levels[int(rng.integers(len(levels)))]
         friction = (FRICTION_LEVELS[level],) * N_SUPPORTS
-        # the site slope, kept to what the drawn friction holds at rest with a margin (tan < mu_c / 2)
-        slope = min(math.radians(uniform(rng, r.slope_deg)), math.atan(0.5 * FRICTION_LEVELS[level][1]))
+        if r.pad_friction is not None:
+            # steel pads on ground: their own mu_s (the wheels keep the paper's level)
+            mu_pad = uniform(rng, r.pad_friction)
+            friction = ((mu_pad, PAD_MU_C_RATIO * mu_pad),) * N_OUTRIGGERS + friction[N_OUTRIGGERS:]
+        # the site slope, kept to what the pads' friction holds at rest with a margin (tan < mu_c / 2)
+        slope = min(math.radians(uniform(rng, r.slope_deg)), math.atan(0.5 * friction[0][1]))
         downhill = float(rng.uniform(-math.pi, math.pi))
         failing = False
         t_f = math.inf

@@ -30,7 +30,10 @@ class ScenarioRanges:
     ``load_fraction``: the payload as a share of the static tipping payload of the drawn start
     pose (Recover: near the limit; Lift: moderate). ``failure_probability``: chance that one
     support's ground fails in the episode; for Recover it is a loaded outrigger, always.
-    ``friction``: names of ``FRICTION_LEVELS`` drawn uniformly (the paper's three levels).
+    ``friction``: names of ``FRICTION_LEVELS`` drawn uniformly (the paper's three levels), for
+    the wheels, and for the outrigger pads too unless ``pad_friction`` is set: then each
+    episode draws the pads' mu_s uniformly from it (steel pads on ground), mu_c =
+    ``PAD_MU_C_RATIO`` mu_s (the paper's high level's ratio), the same for all four pads.
     """
 
     swing: tuple[float, float] = (-math.pi, math.pi)
@@ -45,6 +48,7 @@ class ScenarioRanges:
     failure_scale: tuple[float, float] = (0.2, 0.8)
     failure_shape: tuple[float, float] = (1.5, 3.0)
     friction: tuple[str, ...] = ("high", "medium", "low")
+    pad_friction: tuple[float, float] | None = None  # mu_s of the pads; None: the wheels' level (v0)
     slope_deg: tuple[float, float] = (0.0, 2.0)
     # Lift targets: the hook of a pose slewed by target_swing from the start, its elevation,
     # telescope and rope drawn from the ranges above, kept when its radius (m) and hook height
@@ -61,7 +65,10 @@ class ScenarioRanges:
         o = "ScenarioRanges"
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name == "friction":
+            if f.name == "pad_friction":
+                if v is not None:
+                    object.__setattr__(self, f.name, _pair(o, f.name, v, 0.05, 1.5))
+            elif f.name == "friction":
                 if not v or any(n not in FRICTION_LEVELS for n in v):
                     raise ValueError(f"{o}.friction must name levels from {tuple(FRICTION_LEVELS)}, got {v!r}")
             elif isinstance(v, tuple):
@@ -134,6 +141,10 @@ class ScenarioRanges:
             )
 
 
+#: mu_c / mu_s of a pad drawn from ``ScenarioRanges.pad_friction`` (the paper's high level, 0.7 / 0.9)
+PAD_MU_C_RATIO = FRICTION_LEVELS["high"][1] / FRICTION_LEVELS["high"][0]
+
+
 @dataclass(frozen=True)
 class Scenario:
     """One episode's draws, common to every task. Replay with
@@ -204,6 +215,19 @@ class RewardWeights:
             if not math.isfinite(v) or v < 0:
                 raise ValueError(f"RewardWeights.{f.name} must be finite and >= 0, got {getattr(self, f.name)!r}")
 
+    @classmethod
+    def for_version(cls, version: int) -> RewardWeights:
+        """The default weights of a task version: v0 these defaults; v1 a release that costs
+        ``RELEASE_COST_V1`` (a dropped load is an accident too: it pays only when an overturn is
+        otherwise likely, see ``RELEASE_COST_V1``)."""
+        return cls() if version == 0 else cls(release=RELEASE_COST_V1)
+
+
+#: v1's cost of releasing the payload, against the overturn's 100: releasing pays only where the
+#: chance of overturning otherwise exceeds about 0.6 (60 / 100, the alive reward aside), so
+#: "always drop" is not the optimum it was at v0's 20.
+RELEASE_COST_V1 = 60.0
+
 
 def friction_pairs(names: list[str]) -> tuple[tuple[float, float], ...]:
     return tuple(FRICTION_LEVELS[n] for n in names)
@@ -219,6 +243,8 @@ __all__ = [
     "ScenarioRanges",
     "RewardWeights",
     "FRICTION_LEVELS",
+    "PAD_MU_C_RATIO",
+    "RELEASE_COST_V1",
     "friction_pairs",
     "uniform",
     "field",

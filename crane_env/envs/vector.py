@@ -53,13 +53,13 @@ class _BatchCore:
             raise ValueError(f"env_id must be one of {tuple(ENV_SPECS)}, got {env_id!r}")
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs!r}")
-        task, max_steps = ENV_SPECS[env_id]
+        task, max_steps, version = ENV_SPECS[env_id]
         kw = dict(env_kwargs or {})
-        if "task" in kw:
-            raise ValueError("env_kwargs must not set task: it follows env_id")
+        if "task" in kw or "version" in kw:
+            raise ValueError("env_kwargs must not set task or version: they follow env_id")
         self.max_episode_steps = int(kw.pop("max_episode_steps", max_steps))
         self.env_id = env_id
-        self.envs = [CraneEnv(task=task, **kw) for _ in range(int(num_envs))]
+        self.envs = [CraneEnv(task=task, version=version, **kw) for _ in range(int(num_envs))]
         n = int(num_envs)
         self.n_threads = min(n, default_threads() if n_threads is None else int(n_threads))
         if self.n_threads < 1:
@@ -134,7 +134,7 @@ class CraneVectorEnv(VectorEnv):
 
     def __init__(
         self,
-        env_id: str = "CraneRecover-v0",
+        env_id: str = "CraneRecover-v1",
         num_envs: int = 2,
         n_threads: int | None = None,
         env_kwargs: dict[str, Any] | None = None,
@@ -230,7 +230,7 @@ if _SB3VecEnv is not None:
 
         def __init__(
             self,
-            env_id: str = "CraneRecover-v0",
+            env_id: str = "CraneRecover-v1",
             num_envs: int = 2,
             n_threads: int | None = None,
             env_kwargs: dict[str, Any] | None = None,

@@ -15,6 +15,17 @@ if TYPE_CHECKING:  # pragma: no cover
 
 #: sway (rad) that the sway term charges 1 per step (each of the two angles)
 SWAY_SCALE = 0.2
+#: v1: the sway term's cap, in units of its weight per step (both angles together): reached at
+#: a sway of 0.2 rad (11.5 deg) in one plane; v0 had none (an empty hook swinging 62 deg cost
+#: 19 per step)
+SWAY_CAP = 1.0
+#: the task versions (``CraneEnv(version=...)``: the ids' -v0 / -v1)
+VERSIONS = (0, 1)
+#: the named difficulties of the v1 ranges (``CraneEnv(difficulty=...)``)
+DIFFICULTIES = ("easy", "standard", "hard")
+#: v1: mu_s of the outrigger pads, steel pads on site ground (soil, gravel, timber mats) [assumed];
+#: the wheels keep the paper's three levels
+PAD_FRICTION = (0.4, 0.7)
 
 
 class Task:
@@ -45,8 +56,15 @@ class Task:
 
     # ---- configuration
     @classmethod
-    def default_ranges(cls) -> ScenarioRanges:
-        return ScenarioRanges()
+    def default_ranges(cls, version: int = 0, difficulty: str = "standard") -> ScenarioRanges:
+        """The ranges this task draws from by default at ``version`` (v0 has one set; v1 one per
+        name of ``DIFFICULTIES``)."""
+        check_version(version, difficulty)
+        return ScenarioRanges() if version == 0 else cls.v1_ranges(difficulty)
+
+    @classmethod
+    def v1_ranges(cls, difficulty: str) -> ScenarioRanges:
+        return ScenarioRanges(pad_friction=PAD_FRICTION)
 
     @property
     def reward_names(self) -> tuple[str, ...]:
@@ -88,10 +106,16 @@ class Task:
         w = env.weights
         m = env.sim.measures
         margin = env.observed_margin
+        rel_tilt = tilt / env.tilt_limit
+        sway = (m[M_SWAY] / SWAY_SCALE) ** 2 + (m[M_SWAY + 1] / SWAY_SCALE) ** 2
+        if env.version >= 1:  # every term bounded per step
+            rel_tilt = min(rel_tilt, 1.0)
+            sway = min(sway, SWAY_CAP)
+            margin = max(margin, 0.0)
         return {
-            "reward_tilt": -w.tilt * (tilt / env.tilt_limit) ** 2,
+            "reward_tilt": -w.tilt * rel_tilt**2,
             "reward_margin": -w.margin * max(0.0, w.margin_threshold - margin),
-            "reward_sway": -w.sway * ((m[M_SWAY] / SWAY_SCALE) ** 2 + (m[M_SWAY + 1] / SWAY_SCALE) ** 2),
+            "reward_sway": -w.sway * sway,
             "reward_effort": -w.effort * float(a[0] * a[0] + a[1] * a[1] + a[2] * a[2] + a[3] * a[3]),
             "reward_overturn": -w.overturn * float(overturned),
         }
@@ -100,9 +124,19 @@ class Task:
         """Add the task's own info keys."""
 
 
+def check_version(version: int, difficulty: str) -> None:
+    """ValueError unless ``version`` is one of ``VERSIONS`` and ``difficulty`` one of
+    ``DIFFICULTIES`` (v0 knows only "standard")."""
+    if version not in VERSIONS:
+        raise ValueError(f"version must be one of {VERSIONS}, got {version!r}")
+    if difficulty not in DIFFICULTIES or (version == 0 and difficulty != "standard"):
+        allowed = DIFFICULTIES if version else ("standard",)
+        raise ValueError(f"difficulty must be one of {allowed} at version {version}, got {difficulty!r}")
+
+
 def sway_peak(m: np.ndarray) -> float:
     """The larger of the two sway angles, rad."""
     return max(abs(m[M_SWAY]), abs(m[M_SWAY + 1]))
 
 
-__all__ = ["Task", "SWAY_SCALE", "sway_peak"]
+__all__ = ["Task", "SWAY_SCALE", "SWAY_CAP", "VERSIONS", "DIFFICULTIES", "PAD_FRICTION", "check_version", "sway_peak"]

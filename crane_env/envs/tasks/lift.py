@@ -7,12 +7,14 @@ import math
 import numpy as np
 
 from crane_env.envs.observation import N_COMMON, ObsEntry
-from crane_env.envs.scenario import LiftScenario, uniform
-from crane_env.envs.tasks.base import Task, sway_peak
+from crane_env.envs.scenario import LiftScenario, ScenarioRanges, uniform
+from crane_env.envs.tasks.base import PAD_FRICTION, Task, sway_peak
 from crane_env.physics.measures import M_HOOK
 
 #: the sway (rad) under which an arrival at the target counts
 ARRIVAL_SWAY = math.radians(2.0)
+#: v1: the progress term's bound per control step, m of distance gained or lost
+PROGRESS_CAP = 1.0
 
 
 class LiftTask(Task):
@@ -35,6 +37,18 @@ class LiftTask(Task):
     )
     own_terms = ("progress", "success")
     has_success = True
+
+    @classmethod
+    def v1_ranges(cls, difficulty: str):
+        """v1: steel pads (``PAD_FRICTION``); "standard" keeps v0's share of ground failures
+        (0.2) but shallower ones a careful operator survives, "easy" none, "hard" more and
+        deeper failures under heavier loads."""
+        per = {
+            "easy": dict(failure_probability=0.0),
+            "standard": dict(failure_probability=0.2, failure_depth=(0.1, 0.4)),
+            "hard": dict(failure_probability=0.4, failure_depth=(0.3, 1.0), load_fraction=(0.5, 0.9)),
+        }[difficulty]
+        return ScenarioRanges(pad_friction=PAD_FRICTION, **per)
 
     #: slew angles (start and end included) at which a path's static limit is checked
     PATH_POINTS = 5
@@ -91,8 +105,11 @@ class LiftTask(Task):
         w = self.env.weights
         dist = self.distance()
         success = dist < self.env.target_tolerance and sway_peak(self.env.sim.measures) < ARRIVAL_SWAY
+        gained = self.prev_dist - dist
+        if self.env.version >= 1:  # bounded per step (a hook moves well under 1 m in a control step)
+            gained = max(-PROGRESS_CAP, min(PROGRESS_CAP, gained))
         terms = {
-            "reward_progress": w.progress * (self.prev_dist - dist),
+            "reward_progress": w.progress * gained,
             "reward_success": w.success * float(success),
         }
         self.prev_dist = dist

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from crane_env.envs.scenario import ScenarioRanges, uniform
-from crane_env.envs.tasks.base import Task
+from crane_env.envs.tasks.base import PAD_FRICTION, Task, check_version
 
 
 class RecoverTask(Task):
@@ -20,8 +20,23 @@ class RecoverTask(Task):
     release_by_default = True
 
     @classmethod
-    def default_ranges(cls) -> ScenarioRanges:
-        return ScenarioRanges(load_fraction=(0.75, 0.97), failure_probability=1.0, failure_time=(1.0, 8.0))
+    def default_ranges(cls, version: int = 0, difficulty: str = "standard") -> ScenarioRanges:
+        check_version(version, difficulty)
+        if version == 0:
+            return ScenarioRanges(load_fraction=(0.75, 0.97), failure_probability=1.0, failure_time=(1.0, 8.0))
+        return cls.v1_ranges(difficulty)
+
+    @classmethod
+    def v1_ranges(cls, difficulty: str) -> ScenarioRanges:
+        """v1: steel pads (``PAD_FRICTION``); "standard" is v0's draw, "easy" a lighter load on
+        shallower failures, "hard" a load nearer the limit on deeper ones, moving more often."""
+        base = dict(failure_probability=1.0, failure_time=(1.0, 8.0), pad_friction=PAD_FRICTION)
+        per = {
+            "easy": dict(load_fraction=(0.6, 0.85), failure_depth=(0.2, 0.6)),
+            "standard": dict(load_fraction=(0.75, 0.97), failure_depth=(0.3, 1.0)),
+            "hard": dict(load_fraction=(0.85, 1.0), failure_depth=(0.5, 1.0), moving_probability=0.9),
+        }[difficulty]
+        return ScenarioRanges(**base, **per)
 
     def draw_start_motion(self, rng, ranges):
         if rng.random() < ranges.moving_probability:
