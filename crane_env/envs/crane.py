@@ -110,6 +110,15 @@ class CraneEnv(gym.Env):
     Lift). ``info["cost"]`` is a Safety-Gymnasium style cost: 1 while the stability margin is
     below ``margin_threshold``, else 0.
 
+    v1 (``CraneLift-v1``, ``CraneRecover-v1``) bounds every term per step (the tilt at the tilt
+    limit, the sway at ``SWAY_CAP`` = 1, i.e. 0.2 rad, the progress at 1 m) and weights them
+    (``RewardWeights.for_version(1)``: tilt 0.04, margin 0.1, sway 0.02, effort 0.0025) so that
+    the shaping costs at most 0.1 per step, the alive reward: no sum of them outweighs an event,
+    and a Recover return orders the outcomes, crane and load kept (0 to 30) > load released, crane
+    kept (release 60: -60 to -30) > overturned (overturn 100). Releasing then pays only where the
+    crane would otherwise overturn with a chance over about 0.6; a load set down on the ground is
+    a save like any other.
+
     ## Starting State
     A settled crane (static equilibrium: support deflections, rope plumb, chamber pressures
     holding the loads) in the episode's scenario: payload as a share of the pose's static
@@ -130,6 +139,10 @@ class CraneEnv(gym.Env):
     the simulator (``info["sim_error"]`` says what; the observation stays finite).
     Truncation: the time limit (``max_episode_steps`` of the registration: 600 steps = 60 s
     for Lift, 300 = 30 s for Recover), applied by Gymnasium's TimeLimit; never a termination.
+    A step after termination (Gymnasium leaves it undefined: call ``reset``) is, at v1, an
+    absorbing state: no physics, reward 0 and every term 0, ``terminated`` again,
+    ``info["after_termination"] = True``; v0 stepped the physics on and charged the overturn
+    (or paid the success) again at every such step.
 
     ## Arguments
     ``task`` (a name of :data:`crane_env.envs.tasks.TASKS`), ``model`` (a
@@ -138,9 +151,21 @@ class CraneEnv(gym.Env):
     ``release_action`` (Recover), ``target_tolerance`` (m),
     ``render_mode`` ("rgb_array": a 3D perspective frame; "human": a live 3D viewer served as a
     web page, :mod:`crane_env.envs.viewer`), ``render_width``, ``render_height`` (pixels),
-    ``camera`` (a preset name or a dict of :class:`~crane_env.envs.render.Camera` fields).
+    ``camera`` (a preset name or a dict of :class:`~crane_env.envs.render.Camera` fields),
+    ``version`` (0 or 1: the ids' suffix sets it), ``difficulty`` (v1: "easy", "standard",
+    "hard", named sets of ``ScenarioRanges``; ``ranges`` given as a dict applies over them).
+    Ranges whose draws cannot give an episode are refused at construction (ValueError naming
+    the fields to check).
 
     ## Version History
+    - v1 (issue 14; the physics of issue 13): the task changed, not the physics, which v0 runs
+      too. Every reward term bounded per step and the shaping weighted under the alive reward
+      (see Rewards); the release costs 60 instead of 20 (v0's reward made "always drop the
+      load" the optimum); the terminal state is absorbing; the outrigger pads draw steel-on-ground
+      friction (``ScenarioRanges.pad_friction``, mu_s 0.4-0.7; v0 gave them the wheels' level,
+      down to the paper's ice-like 0.08) with the site slope kept to what the pads hold; named
+      difficulties; ranges checked at construction (v0 too). v0 stays registered, unchanged, for
+      its bundled policies and published figures; Gymnasium warns that v1 is newer.
     - v0: first release. Changed before any published release (so the id stays v0):
       2026-12-16, the physics step 5 ms -> 1/600 s (the hydraulic drive's accuracy) and
       falling onto the boom head ends the episode as an overturn (``info["boom_on_ground"]``).

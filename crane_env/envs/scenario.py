@@ -217,16 +217,27 @@ class RewardWeights:
 
     @classmethod
     def for_version(cls, version: int) -> RewardWeights:
-        """The default weights of a task version: v0 these defaults; v1 a release that costs
-        ``RELEASE_COST_V1`` (a dropped load is an accident too: it pays only when an overturn is
-        otherwise likely, see ``RELEASE_COST_V1``)."""
-        return cls() if version == 0 else cls(release=RELEASE_COST_V1)
+        """The default weights of a task version: v0 these defaults; v1 ``V1_WEIGHTS``."""
+        return cls() if version == 0 else cls(**V1_WEIGHTS)
+
+    def shaping_bound(self) -> float:
+        """The most the per-step shaping terms (tilt, margin, sway, effort) can cost in one
+        step at v1, where each is bounded: tilt at the limit, margin shortfall at the
+        threshold, sway at ``SWAY_CAP`` = 1, effort at |a|^2 = 4."""
+        return self.tilt + self.margin * self.margin_threshold + self.sway + 4.0 * self.effort
 
 
 #: v1's cost of releasing the payload, against the overturn's 100: releasing pays only where the
 #: chance of overturning otherwise exceeds about 0.6 (60 / 100, the alive reward aside), so
 #: "always drop" is not the optimum it was at v0's 20.
 RELEASE_COST_V1 = 60.0
+#: v1's weights. The shaping terms are scaled so that together they cost at most 0.1 per step
+#: (``shaping_bound``, the alive reward): over a whole episode they can never outweigh an event,
+#: so every Recover return orders the outcomes, crane and load kept (return 0 to 30) > crane
+#: kept, load released (-60 to -30) > overturned (-100 plus what was earned before). At v0 a
+#: crane saved by a release but left tilted on its failed support could end below an overturn
+#: (the tilt, margin and sway terms summed over the rest of the episode).
+V1_WEIGHTS = dict(tilt=0.04, margin=0.1, sway=0.02, effort=0.0025, release=RELEASE_COST_V1)
 
 
 def friction_pairs(names: list[str]) -> tuple[tuple[float, float], ...]:
@@ -245,6 +256,7 @@ __all__ = [
     "FRICTION_LEVELS",
     "PAD_MU_C_RATIO",
     "RELEASE_COST_V1",
+    "V1_WEIGHTS",
     "friction_pairs",
     "uniform",
     "field",

@@ -1,0 +1,203 @@
+"""The v1 tasks (issue 14): bounded reward terms, one-off terms once, an absorbing terminal state,
+a reward that ranks the responses as a crane owner would, steel pads, difficulties and ranges
+refused at construction."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import crane_env  # noqa: F401  (registers the ids)
+from agents.policies import make_policy
+from crane_env.envs.scenario import RELEASE_COST_V1, RewardWeights, ScenarioRanges
+from crane_env.envs.tasks.base import DIFFICULTIES, PAD_FRICTION
+
+SEEDS = range(12)
+
+
+def _episode(env, policy, seed: int, release_at_start: bool = False) -> dict:
+    obs, info = env.reset(seed=seed)
+    if hasattr(policy, "reset"):
+        policy.reset()
+    ret = 0.0
+    first = True
+    while True:
+        a = np.asarray(policy.predict(obs)[0], dtype=np.float64).reshape(-1)
+        if release_at_start and first:
+            a[4] = 1.0
+        first = False
+        obs, r, term, trunc, info = env.step(a)
+        ret += r
+        if term or trunc:
+            break
+    return {"return": ret, "overturned": info["overturned"], "released": info["payload_released"]}
+
+
+@pytest.fixture(scope="module")
+def recover_runs():
+    env = gym.make("CraneRecover-v1")
+    nothing = make_policy("no-action", env)
+    drop = make_policy("drop-load", env)
+    rows = []
+    for seed in SEEDS:
+        rows.append(
+            {
+                "seed": seed,
+                "nothing": _episode(env, nothing, seed),
+                "drop": _episode(env, drop, seed),
+                "drop_now": _episode(env, nothing, seed, release_at_start=True),
+            }
+        )
+    return rows
+
+
+def _outcome_class(e: dict) -> int:
+    """2: crane and load kept, 1: crane kept, load released, 0: overturned."""
+    return 0 if e["overturned"] else (1 if e["released"] else 2)
+
+
+@pytest.mark.slow
+def test_recover_returns_order_the_outcomes(recover_runs):
+    """Every v1 Recover return, of any response, orders the outcome: kept > released > overturned
+    (the shaping terms are bounded by the alive reward per step, so they never outweigh an
+    event). At v0 a crane saved by a release could return less than an overturn."""
+    episodes = [e for row in recover_runs for e in (row["nothing"], row["drop"], row["drop_now"])]
+    by_class = {c: [e["return"] for e in episodes if _outcome_class(e) == c] for c in (0, 1, 2)}
+    assert all(by_class.values()), {c: len(v) for c, v in by_class.items()}  # each outcome occurs
+    assert min(by_class[2]) > max(by_class[1]) and min(by_class[1]) > max(by_class[0]), by_class
+
+
+@pytest.mark.slow
+def test_release_pays_only_where_the_crane_would_otherwise_overturn(recover_runs):
+    """Where doing nothing keeps the crane upright, releasing the load (at once, or on tilt)
+    returns less than keeping it; where doing nothing overturns and the release saves the
+    crane, releasing returns more. Both kinds occur among the seeds."""
+    survive = [r for r in recover_runs if not r["nothing"]["overturned"]]
+    saved_by_release = [r for r in recover_runs if r["nothing"]["overturned"] and not r["drop"]["overturned"]]
+    assert survive and saved_by_release, (len(survive), len(saved_by_release))
+    for r in survive:
+        assert r["drop_now"]["released"] and r["drop_now"]["return"] < r["nothing"]["return"], r
+        assert r["drop"]["return"] <= r["nothing"]["return"], r
+    for r in saved_by_release:
+        assert r["drop"]["return"] > r["nothing"]["return"], r
+    # a release that does not save the crane is charged on top of the overturn
+    for r in recover_runs:
+        if r["drop"]["overturned"] and r["drop"]["released"]:
+            assert r["drop"]["return"] < r["nothing"]["return"], r
+
+
+def test_v1_weights_bound_the_shaping_by_the_alive_reward():
+    w = RewardWeights.for_version(1)
+    assert w.shaping_bound() == pytest.approx(w.alive)
+    assert w.release == RELEASE_COST_V1 and RELEASE_COST_V1 < w.overturn
+    assert RewardWeights.for_version(0) == RewardWeights()
+
+
+@pytest.mark.parametrize("env_id", ["CraneLift-v1", "CraneRecover-v1"])
+def test_every_term_is_bounded_under_bang_bang_levers(env_id):
+    """Bang-bang levers (an adversary's), 60 steps from 3 seeds: every term within its bound."""
+    env = gym.make(env_id)
+    w = env.unwrapped.weights
+    bound = {
+        "reward_tilt": w.tilt,
+        "reward_margin": w.margin * w.margin_threshold,
+        "reward_sway": w.sway,
+        "reward_effort": 4.0 * w.effort,
+        "reward_progress": w.progress * 1.0,
+        "reward_alive": w.alive,
+        "reward_release": w.release,
+        "reward_overturn": w.overturn,
+        "reward_success": w.success,
+    }
+    rng = np.random.default_rng(0)
+    for seed in range(3):
+        env.reset(seed=seed)
+        for _k in range(60):
+            a = np.sign(rng.uniform(-1, 1, env.action_space.shape))
+            if a.shape[0] == 5:
+                a[4] = -1.0
+            _, r, term, trunc, info = env.step(a)
+            for name, b in bound.items():
+                if name in info:
+                    assert abs(info[name]) <= b + 1e-12, (name, info[name], b)
+            if term or trunc:
+                break
+
+
+def test_the_terminal_state_is_absorbing_and_one_off_terms_come_once():
+    """After termination a v1 step runs no physics and returns reward 0, terminated again, the
+    same observation (Gymnasium leaves it undefined; v0 charged the overturn again each step)."""
+    env = gym.make("CraneRecover-v1").unwrapped
+    a = np.array([0, 0, 0, 0, -1.0])  # doing nothing: most Recover scenarios overturn
+    for seed in SEEDS:
+        env.reset(seed=seed)
+        for _ in range(300):
+            obs, r, term, _, info = env.step(a)
+            if term:
+                break
+        if term:
+            break
+    assert term and info["overturned"] and info["reward_overturn"] == -env.weights.overturn
+    t = env.sim.t
+    for _ in range(3):
+        obs2, r2, term2, trunc2, info2 = env.step(a)
+        assert (r2, term2, trunc2) == (0.0, True, False) and info2["after_termination"]
+        assert all(info2[f"reward_{k}"] == 0.0 for k in env.task.reward_names)
+        np.testing.assert_array_equal(obs2, obs)
+        assert env.sim.t == t
+    env.reset(seed=seed)
+    _, _, term3, _, info3 = env.step(np.zeros(5))
+    assert not term3 and "after_termination" not in info3
+
+
+@pytest.mark.parametrize("difficulty", DIFFICULTIES)
+def test_pads_draw_steel_friction_and_the_wheels_the_papers_levels(difficulty):
+    env = gym.make("CraneRecover-v1", difficulty=difficulty).unwrapped
+    levels = {(0.9, 0.7), (0.1, 0.06), (0.08, 0.03)}
+    for seed in range(4):
+        env.reset(seed=seed)
+        f = env.scenario.friction
+        assert PAD_FRICTION[0] <= f[0][0] <= PAD_FRICTION[1] and len(set(f[:4])) == 1
+        assert f[0][1] == pytest.approx(f[0][0] * 0.7 / 0.9)
+        assert f[4] in levels and len(set(f[4:])) == 1
+        # the site slope is what the pads hold with a margin
+        assert math.tan(env.scenario.slope) <= 0.5 * f[0][1] + 1e-12
+
+
+def test_difficulties_order_the_load_and_the_failure_depth():
+    r = {d: gym.make("CraneRecover-v1", difficulty=d).unwrapped.ranges for d in DIFFICULTIES}
+    assert r["easy"].load_fraction[1] <= r["standard"].load_fraction[1] <= r["hard"].load_fraction[1]
+    assert r["easy"].failure_depth[0] <= r["standard"].failure_depth[0] <= r["hard"].failure_depth[0]
+    assert gym.make("CraneLift-v1", difficulty="easy").unwrapped.ranges.failure_probability == 0.0
+    with pytest.raises(ValueError, match="difficulty"):
+        gym.make("CraneRecover-v1", difficulty="extreme")
+    with pytest.raises(ValueError, match="difficulty"):
+        gym.make("CraneRecover-v0", difficulty="hard")  # v0 has one set of ranges
+
+
+@pytest.mark.parametrize(
+    "env_id, ranges",
+    [
+        ("CraneLift-v1", {"target_height": (30.0, 30.0)}),
+        ("CraneLift-v1", {"elevation_deg": (78.0, 78.0)}),
+        ("CraneRecover-v1", {"rope": (28.0, 30.0), "elevation_deg": (25.0, 25.0)}),
+        ("CraneRecover-v1", {"elevation_deg": (0.0, 0.0)}),
+    ],
+)
+def test_ranges_that_cannot_give_an_episode_are_refused_at_construction(env_id, ranges):
+    """Values inside ScenarioRanges' own bounds whose combination gives no start (no target, a
+    hook below the ground, no payload): ValueError when the env is made, naming the fields to
+    check, not NaN targets or an error at some later reset."""
+    with pytest.raises(ValueError, match="elevation_deg") as e:
+        gym.make(env_id, ranges=ranges)
+    assert "cannot give an episode" in str(e.value)
+
+
+def test_pad_friction_is_validated():
+    with pytest.raises(ValueError, match="pad_friction"):
+        ScenarioRanges(pad_friction=(0.7, 0.4))
+    with pytest.raises(ValueError, match="pad_friction"):
+        ScenarioRanges(pad_friction=(0.0, 0.4))
