@@ -201,3 +201,53 @@ def test_pad_friction_is_validated():
         ScenarioRanges(pad_friction=(0.7, 0.4))
     with pytest.raises(ValueError, match="pad_friction"):
         ScenarioRanges(pad_friction=(0.0, 0.4))
+
+
+def _documented_extremes():
+    """Each ScenarioRanges field at each end of the bounds ScenarioRanges itself documents
+    (its validation), one field at a time over the task's v1 ranges."""
+    ends = {
+        "elevation_deg": (0.0, 78.0),
+        "telescope": (9.5, 19.0),
+        "rope": (1.0, 30.0),
+        "load_fraction": (0.0, 1.5),
+        "max_payload": (0.0, 6000.0),
+        "failure_probability": (0.0, 1.0),
+        "failure_time": (0.0, 30.0),
+        "failure_depth": (0.0, 5.0),
+        "failure_scale": (1e-3, 10.0),
+        "failure_shape": (0.5, 10.0),
+        "slope_deg": (0.0, 10.0),
+        "pad_friction": (0.05, 1.5),
+        "target_radius": (0.0, 30.0),
+        "target_height": (0.0, 30.0),
+        "moving_probability": (0.0, 1.0),
+        "moving_voltage": (0.0, 10.0),
+    }
+    for name, (lo, hi) in ends.items():
+        for v in (lo, hi):
+            yield name, (v if name.endswith(("probability", "max_payload")) else (v, v))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", ["CraneLift-v1", "CraneRecover-v1"])
+def test_every_documented_range_value_gives_a_valid_episode_or_a_clear_error(env_id):
+    """Adversarial ranges: each field at each end of its documented bounds. Either the env is
+    refused when made (ValueError naming a field of ScenarioRanges) or every episode starts and
+    steps with finite observations and rewards (a numerical failure only as info["sim_error"])."""
+    names = set(ScenarioRanges.__dataclass_fields__)
+    for name, value in _documented_extremes():
+        try:
+            env = gym.make(env_id, ranges={name: value})
+        except ValueError as e:
+            assert any(n in str(e) for n in names), (name, value, str(e))
+            continue
+        rng = np.random.default_rng(0)
+        for seed in range(2):
+            obs, info = env.reset(seed=seed)
+            assert np.all(np.isfinite(obs)), (name, value)
+            for _ in range(5):
+                obs, r, term, trunc, info = env.step(rng.uniform(-1, 1, env.action_space.shape))
+                assert np.all(np.isfinite(obs)) and math.isfinite(r), (name, value, info["sim_error"])
+                if term or trunc:
+                    break
