@@ -326,6 +326,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-freq", type=int, default=10_000, help="env steps between evaluations (0: none)")
     p.add_argument("--eval-episodes", type=int, default=10, help="held-out scenarios per evaluation")
     p.add_argument("--checkpoint-freq", type=int, default=50_000, help="env steps between checkpoints (0: none)")
+    p.add_argument(
+        "--vec-env",
+        default="batched",
+        choices=("batched", "subproc"),
+        help="how the n_envs > 1 training envs run: batched (one process, the physics on threads; faster: "
+        "benchmarks/bench_throughput.py) or subproc (SB3's SubprocVecEnv); both give the same trajectories",
+    )
     p.add_argument("--device", default="cpu", help="torch device (MLP policies run best on cpu)")
     p.add_argument("--verbose", type=int, default=0, choices=(0, 1), help="1: SB3's tables of the logged values")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -125,9 +125,13 @@ def make_env(
     eval_env: bool = False,
     residual: Any = None,
     env_kwargs: dict | None = None,
+    vec_env: str = "batched",
 ):
-    """A VecEnv of ``env_id`` (SubprocVecEnv for n_envs > 1, the id passed as
-    ``"crane_env:<id>"`` so forkserver workers register it), VecNormalize on top when
+    """A VecEnv of ``env_id``: for n_envs > 1 the batched env (``vec_env="batched"``,
+    :class:`crane_env.envs.vector.CraneSB3VecEnv`: the envs' physics on threads in this process,
+    wrapped by :mod:`agents.vec_wrappers`) or SubprocVecEnv (``"subproc"``, the id passed as
+    ``"crane_env:<id>"`` so forkserver workers register it); both give every env i the
+    trajectory of ``gym.make`` seeded ``seed + i``. VecNormalize on top when
     ``normalize`` is true or a dict of VecNormalize arguments. ``eval_env``: one env on the
     fixed held-out scenario set, normalisation frozen (training=False, raw rewards).
     ``residual`` (``{"base": name, "scale": s}``): every env wrapped in
@@ -147,7 +151,21 @@ def make_env(
         venv = make_vec_env(
             full_id, n_envs=1, seed=EVAL_SEED0, env_kwargs=kw, wrapper_class=functools.partial(wrap, fixed=True)
         )
+    elif n_envs > 1 and vec_env == "batched":
+        from stable_baselines3.common.vec_env import VecMonitor
+
+        from agents.vec_wrappers import VecEpisodeSafety, VecResidualAction
+        from crane_env.envs.vector import CraneSB3VecEnv
+
+        venv = CraneSB3VecEnv(check_env_id(env_id), n_envs, env_kwargs=kw)
+        venv.seed(seed)
+        res = check_residual(residual)
+        if res is not None:
+            venv = VecResidualAction(venv, **res)
+        venv = VecMonitor(VecEpisodeSafety(venv))
     elif n_envs > 1:
+        if vec_env != "subproc":
+            raise ValueError(f"vec_env must be 'batched' or 'subproc', got {vec_env!r}")
         with _signals_blocked():
             venv = make_vec_env(
                 full_id,
@@ -368,7 +386,10 @@ def _train(args: argparse.Namespace, plan: dict, state: dict) -> dict[str, Any]:
     SafetyLogger, SafetyEvalCallback, SaveBestStats, StopOnSignal = _callbacks()
     normalize = hp.get("normalize", False)
     t0 = time.time()
-    env = make_env(env_id, n_envs, args.seed, normalize=normalize, residual=residual, env_kwargs=env_kwargs)
+    vec_env = getattr(args, "vec_env", "batched")
+    env = make_env(
+        env_id, n_envs, args.seed, normalize=normalize, residual=residual, env_kwargs=env_kwargs, vec_env=vec_env
+    )
     eval_env = None
     try:
         if args.resume is not None:

@@ -110,7 +110,7 @@ def test_sb3_vec_env_matches_the_gymnasium_face_and_trains():
                 np.testing.assert_array_equal(os_[i], s.envs[i]._last_obs.astype(np.float32))
             else:
                 np.testing.assert_array_equal(os_[i], og[i])
-            assert np.float32(rg[i]) == rs[i]
+            assert rg[i] == rs[i]  # float64 on both faces: the env's reward exactly
         ended |= tg | trg
     assert ended.all()
     g.close()

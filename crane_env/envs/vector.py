@@ -265,7 +265,7 @@ if _SB3VecEnv is not None:
 
         def step_wait(self):
             results = self._core.step_envs(list(range(self.num_envs)), self._actions)
-            rews = np.zeros(self.num_envs, dtype=np.float32)
+            rews = np.zeros(self.num_envs)  # float64, the env's reward exactly (as SubprocVecEnv stacks it)
             dones = np.zeros(self.num_envs, dtype=bool)
             infos = []
             for i, (obs, r, term, trunc, info) in enumerate(results):
