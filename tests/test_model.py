@@ -89,12 +89,16 @@ def test_advance_rejects_bad_duration_and_commands():
 
 
 def test_wheel_gap_follows_the_support_positions():
-    """The wheels' clearance on outriggers is the support geometry's (0.05 m on the reference
-    crane), not a separate parameter that could disagree with it: a settled crane on outriggers
-    has its front wheels that far up (less the pads' deflection), and lowering the wheels in
-    the model lowers them in the simulation."""
+    """The wheels' clearance on outriggers is the support geometry's (0.03 m on the reference
+    crane, ``model.WHEEL_CLEARANCE``; 0.05 m before the sheet's second revision), not a separate
+    parameter that could disagree with it: a settled crane on outriggers has its front wheels
+    that far up (less the pads' deflection), and lowering the wheels in the model lowers them in
+    the simulation."""
+    from crane_env.physics import model as model_module
+
     m = reference()
-    assert m.wheel_gap == pytest.approx(0.05, abs=1e-12)
+    assert m.wheel_gap == pytest.approx(0.03, abs=1e-12)
+    assert m.wheel_gap == pytest.approx(model_module.WHEEL_CLEARANCE, abs=1e-12)
     with pytest.raises(TypeError):
         m.replace(wheel_gap=0.1)
 
@@ -105,16 +109,16 @@ def test_wheel_gap_follows_the_support_positions():
         return -sim.work.gap[4:6, 0]  # clearance of wheels e, f (m)
 
     gap = front_wheel_gap(m)
-    assert np.all((gap > 0.04) & (gap < 0.05)), gap
+    assert np.all((gap > 0.02) & (gap < 0.03)), gap
     lower = [
-        dataclasses.replace(s, position=(s.position[0], s.position[1], s.position[2] - 0.02))
+        dataclasses.replace(s, position=(s.position[0], s.position[1], s.position[2] - 0.01))
         if s.kind == "wheel"
         else s
         for s in m.supports
     ]
     m2 = m.replace(supports=tuple(lower))
-    assert m2.wheel_gap == pytest.approx(0.03, abs=1e-12)
-    np.testing.assert_allclose(front_wheel_gap(m2), gap - 0.02, atol=2e-4)
+    assert m2.wheel_gap == pytest.approx(0.02, abs=1e-12)
+    np.testing.assert_allclose(front_wheel_gap(m2), gap - 0.01, atol=2e-4)
 
 
 def test_paper_base_coordinates_use_the_models_link_6_row():

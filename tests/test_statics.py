@@ -15,7 +15,8 @@ from crane_env.physics.model import Gravity
 
 DEG = math.pi / 180
 #: issue 13, item 3: on wheels, boom over the rear (swing 0), 40 deg, 14 m (2,380-2,390 kg), and
-#: 30 deg swing, 60 deg, 14 m (about 1,400 kg stands at 2.07 deg of tilt)
+#: 30 deg swing, 60 deg, 14 m (about 1,400 kg stands at 1.56 deg of tilt on the 2.8 m track;
+#: 2.07 deg on the first revision's 2.5 m)
 REAR = dict(swing=0.0, elevation=40 * DEG, telescope=14.0, rope=5.0, mode="wheels")
 QUARTER = dict(swing=30 * DEG, elevation=60 * DEG, telescope=14.0, rope=5.0, mode="wheels")
 
@@ -130,12 +131,13 @@ def test_rear_balance_on_two_wheels_is_unstable_and_the_stable_one_is_found():
 
 @pytest.mark.parametrize("payload", [1400.0, 1419.0])
 def test_three_wheel_equilibrium_near_the_old_limit_settles(payload):
-    """QUARTER at about 1,400 kg stands on three wheels at 2.07 deg of tilt; the old settle did
-    not converge there. It is stable and stands a kick."""
+    """QUARTER at about 1,400 kg stands on three wheels at 1.56 deg of tilt (re-measured for the
+    half-track 1.4 m, ``model.WHEEL_HALF_TRACK``: 1.556 and 1.566 deg; 2.07 deg with 1.25 m);
+    the old settle did not converge there. It is stable and stands a kick."""
     sim = Simulator()
     sim.reset(**QUARTER, payload=payload)
     assert sim.settled
-    assert math.degrees(sim.tilt) == pytest.approx(2.07, abs=0.015)
+    assert math.degrees(sim.tilt) == pytest.approx(1.56, abs=0.015)
     F = sim.support_forces
     assert F[4] == 0.0 and np.all(F[5:] > 0.0), F
     t0 = math.degrees(sim.tilt)
@@ -145,14 +147,16 @@ def test_three_wheel_equilibrium_near_the_old_limit_settles(payload):
 
 # --------------------------------------------------------------------------- the compliant limit
 def test_compliant_limit_on_wheels():
-    """QUARTER: the rigid balance says 3,667 kg; the compliant limit is where the rear-left wheel
-    unloads at 2.6 deg of tilt, 2,178 kg (not the issue's 1,419 kg: that was where the old
-    settle stopped converging; 1,419 kg stands, see above, and so does 2,150 kg below)."""
+    """QUARTER: the rigid balance says 4,952 kg; the compliant limit is where the rear-left wheel
+    unloads at 2.6 deg of tilt, 3,207 kg (not the issue's 1,419 kg: that was where the old
+    settle stopped converging; 1,419 kg stands, see above). Re-measured for the half-track
+    1.4 m (``model.WHEEL_HALF_TRACK``; with 1.25 m: 3,667 and 2,178 kg); REAR, over the rear
+    axle, does not depend on the track (2,397 kg both)."""
     sim = Simulator()
     rigid = _limit(sim, QUARTER, compliant=False)
-    assert rigid == pytest.approx(3666.8, abs=0.5)
+    assert rigid == pytest.approx(4951.8, abs=0.5)
     lim = _limit(sim, QUARTER)
-    assert lim == pytest.approx(2178.0, rel=2e-3)
+    assert lim == pytest.approx(3207.1, rel=2e-3)
     assert _limit(sim, REAR) == pytest.approx(2396.9, rel=2e-3)
 
 

@@ -59,7 +59,9 @@ def test_one_outrigger_lifts_with_load_over_a_corner(sim):
 def test_wheels_hang_and_outriggers_retract(sim):
     sim.reset(payload=0.0, mode="outriggers")
     gap = sim.contact_points[4:8, 2]
-    assert np.all(gap > 0.04) and np.all(sim.support_forces[4:] == 0)
+    # the 3 cm clearance (model.WHEEL_CLEARANCE; was 5 cm and > 0.04 here) less the pads' give
+    # and the empty crane's lean: 0.030 m at the front wheels, 0.025 m at the rear
+    assert np.all(gap > 0.02) and np.all(sim.support_forces[4:] == 0)
     sim.reset(payload=0.0, mode="wheels")
     assert np.all(sim.support_forces[:4] == 0) and np.all(sim.support_forces[4:] > 0)
 

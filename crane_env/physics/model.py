@@ -428,9 +428,11 @@ class Hull:
 
     - ``carrier``: a box in frame 6 whose 8 corners are contacts: 9 m long (the sheet's inertia
       box), x6 from -4.6 m (0.7 m behind the rear wheels, x6 = -3.9) to 4.4 m (1.0 m ahead of
-      the front wheels, 3.4), 2.5 m wide (y6 = +-1.25, the wheels' half-track), 1.2 m high from
-      the carrier deck at A (z6 = 0, under the slewing ring) down to z6 = -1.2 (0.7 m above the
-      ground on outriggers, 0.65 m on wheels; the tyres below it are the wheel contacts);
+      the front wheels, 3.4), 2.5 m wide here (y6 = +-1.25; ``reference()`` makes it as wide as
+      its wheel track, y6 = +-``WHEEL_HALF_TRACK`` = +-1.4), 1.2 m high from the carrier deck at
+      A (z6 = 0, under the slewing ring) down to z6 = -1.2 (0.7 m above the ground on
+      outriggers, 0.67 m on wheels with the reference's 3 cm wheel clearance; the tyres below it
+      are the wheel contacts);
     - ``cabin``: the superstructure's box in frame 7 (origin at the boom foot; x7 horizontal,
       the boom pointing along -x7, y7 down, z7 along the luff axis), 8 corners: x7 from -1.0 m
       (1 m ahead of the boom foot) to 3.0 m (1.49 m behind the swing axis, x7 = 1.51), y7 from
@@ -542,7 +544,7 @@ class CraneModel:
     @property
     def wheel_gap(self) -> float:
         """How far the wheels hang above the ground on outriggers, m: the lowest wheel contact
-        point's height above the lowest outrigger pad's in frame 6 (0.05 m on the reference
+        point's height above the lowest outrigger pad's in frame 6 (0.03 m on the reference
         crane). Set by the support positions; there is no separate parameter."""
         return self.lowest_contact("wheel") - self.lowest_contact("outrigger")
 
@@ -649,8 +651,36 @@ class CraneModel:
 PAPER_FRICTION: dict[str, tuple[float, float]] = FRICTION_LEVELS
 
 
+#: m, frame-6 height of the outrigger pads' contact points: the ground 1.9 m below A [assumed]
+OUTRIGGER_Z = -1.9
+#: m, how far the jacks lift the tyres clear of the ground on outriggers [assumed, reference
+#: sheet rev. 2: one value in 2-5 cm for the whole crane: envs, operators and every case]; the
+#: wheel contact points sit at ``OUTRIGGER_Z + WHEEL_CLEARANCE`` (z6 = -1.87 m). 3 cm is the
+#: value of the scan 2, 3, 4, 5 cm at which case study 2 comes out: the front wheels catch the
+#: crane that tips forward over a-b, and the gap sets how far it falls. Peak tilt raising the
+#: boom (A, paper about 5.5, band 3.85-7.15 deg) / stopping it (B, paper under 4 deg):
+#: 2 cm 3.34 / 2.41 (A out of band), 3 cm 4.12 / 3.30, 4 cm 4.92 / 4.24 (B over 4),
+#: 5 cm (the sheet's first value) 5.64 / 5.20 (B over 4); cases 1, 3, 4 come out at 3 cm too.
+#: Measured with ``python -m crane_env.cases.scan geometry --cases 2`` (docs/case-studies.md).
+WHEEL_CLEARANCE = 0.03
+#: m, the wheels' half-track (y6 of the wheel contact points; the carrier's hull box is as wide)
+#: [assumed, reference sheet rev. 2: 1.25 m, widened to at most 1.4 m (a 2.8 m track, as on
+#: rough-terrain cranes) if case study 4 needs it]. 1.4 m: case 4 on wheels (1 t, q9 = 12 m,
+#: boom 78 deg) must slew fast enough for the stop's reaction torque to slide the carrier at low
+#: friction without overturning over the side. With 1.25 m it overturns at 5.5 V on the swing
+#: lever and at 4.5 V (the fastest it survives with margin) the low-friction skid is 0.13 deg,
+#: bristle pre-sliding; with 1.4 m it stands up to 7 V and at 6.5 V skids 0.035 / 1.07 / 1.95
+#: deg (high / medium / low; 1.3 m: erratic, 7.6 deg of tilt at 6 V; 1.35 m: overturns at
+#: 7.5 V like 1.4 m but with the tilts 2.3 deg instead of 1.8). The clearance does not enter
+#: case 4 (on wheels). Measured with ``python -m crane_env.cases.scan geometry --cases 4
+#: --half-track 1.25 1.3 1.35 1.4`` and the lever varied (docs/case-studies.md).
+WHEEL_HALF_TRACK = 1.4
+
+
 def reference() -> CraneModel:
-    """The reference crane of ``reference-crane.md`` ([paper] Tables 1-2, [assumed] rest)."""
+    """The reference crane of ``reference-crane.md`` ([paper] Tables 1-2, [assumed] rest), with
+    the wheel clearance ``WHEEL_CLEARANCE`` and half-track ``WHEEL_HALF_TRACK`` (module values,
+    read at each call)."""
     hp = math.pi / 2
     rows = (
         DHRow(0.0, 0.85, -1.51, -hp, "revolute"),  # 7 cabin swing
@@ -675,15 +705,16 @@ def reference() -> CraneModel:
     # LuGre: the tyres the paper's values; the pads steel on ground, about 1 mm of pre-sliding
     # deflection at mu_s (sigma_0 = 900 1/m, sigma_1 = 23.5 s/m) [assumed, reference sheet]
     pad_friction, tyre_friction = LuGre.pad(), LuGre()
+    zo, zw, yw = OUTRIGGER_Z, round(OUTRIGGER_Z + WHEEL_CLEARANCE, 9), WHEEL_HALF_TRACK
     positions = (  # supports a..h (SUPPORT_LABELS)
-        ("outrigger", (2.4, 3.0, -1.9)),
-        ("outrigger", (2.4, -3.0, -1.9)),
-        ("outrigger", (-3.4, 3.0, -1.9)),
-        ("outrigger", (-3.4, -3.0, -1.9)),
-        ("wheel", (3.4, 1.25, -1.85)),
-        ("wheel", (3.4, -1.25, -1.85)),
-        ("wheel", (-3.9, 1.25, -1.85)),
-        ("wheel", (-3.9, -1.25, -1.85)),
+        ("outrigger", (2.4, 3.0, zo)),
+        ("outrigger", (2.4, -3.0, zo)),
+        ("outrigger", (-3.4, 3.0, zo)),
+        ("outrigger", (-3.4, -3.0, zo)),
+        ("wheel", (3.4, yw, zw)),
+        ("wheel", (3.4, -yw, zw)),
+        ("wheel", (-3.9, yw, zw)),
+        ("wheel", (-3.9, -yw, zw)),
     )
     supports = tuple(
         Support(
@@ -698,7 +729,8 @@ def reference() -> CraneModel:
         )
         for i, (kind, pos) in enumerate(positions)
     )
-    return CraneModel(geometry=geometry, supports=supports, grounds=(Ground(),) * N_SUPPORTS)
+    hull = Hull(carrier=Box((-4.6, -yw, -1.2), (4.4, yw, 0.0)))  # as wide as the wheel track
+    return CraneModel(geometry=geometry, supports=supports, grounds=(Ground(),) * N_SUPPORTS, hull=hull)
 
 
 # --------------------------------------------------------------------------- packing
