@@ -1,9 +1,9 @@
 """The paper's four case studies (crane_env.cases): one test per case on its outcomes, with the
 paper's figures and bands from ``crane_env.cases.PAPER`` (stated there once, never widened here).
 
-Outcomes this model does not reproduce are asserted against the paper's band all the same, in
-tests marked ``xfail(strict=True)`` with the reason: they document the deviation and fail loudly
-(XPASS) once a change of the physics makes the outcome come out, so the mark can be removed.
+Outcomes this model does not reproduce would be asserted against the paper's band all the same,
+in tests marked ``xfail(strict=True)`` with the reason (none at present: case 2's stopped boom
+came out with the 3 cm wheel clearance and lost its mark).
 """
 
 from __future__ import annotations
@@ -78,13 +78,10 @@ def test_case2_raising_the_boom_tilts_the_base_more_than_stopping_it():
     assert abs(o["B.final_elevation_deg"] - o["B.tip_start_elevation_deg"]) < 0.5
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="not reproduced: with the boom stopped at its tipping limit the crane falls onto the front "
-    "wheels (1 m ahead of the front outriggers, 5 cm gap, soft tyres) and peaks at about 5.2 deg; under "
-    "4 deg comes out only in a narrow strip of poses (docs/case-studies.md, case 2)",
-)
 def test_case2_stopping_the_boom_keeps_the_tilt_under_4_deg():
+    """Reproduced since the wheel clearance is 3 cm (``model.WHEEL_CLEARANCE``; with the first
+    revision's 5 cm B peaked at 5.20 deg and this test was a strict xfail): the front wheels
+    catch the stopped crane after a shorter fall, 3.30 deg."""
     _, o = _case(2)
     assert PAPER["case2.peak_tilt_B"].holds(o["B.peak_tilt_deg"]), o["B.peak_tilt_deg"]
 
@@ -108,10 +105,30 @@ def test_case3_slewing_at_27_deg_s_rocks_the_base_about_a_c_and_c_d_and_hardly_a
     assert o["27.peak_radial_sway_deg"] > o["18.peak_radial_sway_deg"] > 2.0
 
 
+def _bristle_yaw_deg(mu_s: float) -> float:
+    """The carrier's yaw (deg) that the wheels' LuGre bristles take up before any wheel slides:
+    their largest deflection mu_s / sigma_0 at the wheel nearest the swing axis."""
+    m = reference()
+    wheels = [s for s in m.supports if s.kind == "wheel"]
+    r = min(math.hypot(s.position[0], s.position[1]) for s in wheels)
+    return math.degrees(mu_s / wheels[0].friction.sigma_0 / r)
+
+
 def test_case4_lower_wheel_friction_skids_the_carrier_more_with_the_same_tilt():
+    """Low friction: a gross skid (1.95 deg with the 6.5 V lever on the 2.8 m track, a slide of
+    some 13 cm at the wheels, kept after the stop); high friction holds within its bristles
+    (0.035 deg); medium between (1.07 deg)."""
     runs, o = _case(4)
     skid = [o[f"{v}.yaw_skid_deg"] for v in FRICTIONS]  # high, medium, low
     assert skid[0] < skid[1] < skid[2], skid
+    # high friction holds: less yaw than its own bristles allow before a wheel slides (0.35 deg)
+    assert skid[0] < _bristle_yaw_deg(FRICTIONS["high"][0]), skid
+    # low friction slides: over 1 deg, many times its bristle deflection (0.03 deg), and the
+    # heading stays turned after the stop (bristles would spring back)
+    low_bristle = _bristle_yaw_deg(FRICTIONS["low"][0])
+    assert skid[2] > 1.0 and skid[2] > 20.0 * low_bristle, (skid, low_bristle)
+    assert abs(o["low.final_yaw_deg"]) > 1.0, o["low.final_yaw_deg"]
+    assert skid[1] > 10.0 * _bristle_yaw_deg(FRICTIONS["medium"][0]), skid
     assert PAPER["case4.tilt_spread"].holds(o["tilt_spread"]), o["tilt_spread"]
     for v in FRICTIONS:
         assert o[f"{v}.settled_start"] and not o[f"{v}.overturned"]
@@ -192,7 +209,8 @@ def test_the_cases_sway_reads_zero_for_a_plumb_rope_on_a_tilted_carrier():
     world-horizontal sway reads zero, so the case outputs keep their own measure."""
     sim = Simulator()
     sim.reset(swing=90 * DEG, elevation=78 * DEG, telescope=12.0, rope=1.0, payload=1000.0, mode="wheels")
-    assert sim.tilt > 0.02
+    # 18.3 mrad (1.05 deg) on the 2.8 m wheel track (model.WHEEL_HALF_TRACK; over 20 mrad on 2.5 m)
+    assert sim.tilt > 0.015
     np.testing.assert_allclose(_sway(sim), 0.0, atol=1e-12)
     luff = sim.base_rotation @ np.array([0.0, 0.0, 1.0])  # not the luff axis itself: any tilted carrier
     assert abs(sim.sway[1]) > 1e-3 and abs(luff[2]) > 1e-3

@@ -81,7 +81,7 @@ class GroundFailureCase:
     swing_deg: float = -135.0
     failure_time: float = 4.0  # s [paper: t ~ 4 s]
     # [assumed, the reference sheet's Weibull failure] the pad sinks 0.4 m and then holds again:
-    # it reaches the bottom of the failed ground at about 14 deg of tilt. That is what lets the
+    # it reaches the bottom of the failed ground at about 13 deg of tilt. That is what lets the
     # drop at 15 deg save the crane: with a bottomless failure (depth >= 1 m) the empty crane,
     # boom still out over the front-left, is itself past its tipping angle about e-c (~15 deg)
     # and overturns even after the drop.
@@ -120,7 +120,9 @@ class BoomLoweringCase:
     payload: float = 3500.0  # kg [paper]
     start_elevation_deg: float = 55.0  # [paper: ~55 deg]
     # [calibrated] boom over the front: the front wheels e, f (1 m ahead of the outriggers a-b,
-    # hanging 5 cm up) catch the tilting crane, so it can tilt several degrees and come back.
+    # hanging 3 cm up, ``model.WHEEL_CLEARANCE``) catch the tilting crane, so it can tilt a few
+    # degrees and come back; the clearance sets how far it falls (B's peak: 2.4 deg at 2 cm,
+    # 3.3 at 3 cm, 4.2 at 4 cm, 5.2 at 5 cm).
     # Over the side or the rear nothing catches it: stopped at its tipping limit it overturns
     # in both scenarios (tried).
     swing_deg: float = 180.0
@@ -128,8 +130,10 @@ class BoomLoweringCase:
     # at 31 deg, the paper's angle.
     telescope: float = 12.2  # m
     rope: float = 3.0  # m [calibrated]
-    # [calibrated] lowering lever: 4 V (about 2.4 deg/s); the peak tilt of A grows with the
-    # lowering speed (5.2 deg at 3 V, 5.6 at 4 V, 6.1 at 5 V), B's hardly (4.9 - 5.5).
+    # [calibrated] lowering lever: 4 V (about 2.4 deg/s). Both peaks grow with the lowering
+    # speed, A staying about 0.85 deg above B (A / B with the 3 cm clearance: 4.12 / 3.30 deg at
+    # 4 V, 4.53 / 3.69 at 5 V, 4.99 / 4.16 at 6 V): a faster lever brings A nearer the paper's
+    # 5.5 only by taking B to its bound of 4, so 4 V keeps both inside their bands with margin.
     lower_volts: float = 4.0
     # [calibrated] the lever opens over one pendulum period of the load (2 pi sqrt(L / g)),
     # which starts the lowering without setting the load swinging; with an abrupt lever the
@@ -199,19 +203,23 @@ class WheelFrictionCase:
 
     payload: float = 1000.0  # kg [paper]
     telescope: float = 12.0  # m [paper: "the boom reaching a 12 m length"]
-    # [calibrated] 78 deg, the boom's top elevation: on its wheels (track 2.5 m [assumed]) this
-    # model's crane overturns over the side with 1 t at q9 = 12 m at any lower elevation (even
-    # empty it does not stand over the side below about 70 deg), and any 180 deg slew passes a
-    # side.
+    # [calibrated] 78 deg, the boom's top elevation: on its wheels this model's crane has little
+    # margin over the side with 1 t at q9 = 12 m (with the 2.5 m track of the sheet's first
+    # revision it overturned there at any lower elevation), and any 180 deg slew passes a side.
     elevation_deg: float = 78.0
     rope: float = 1.0  # m [calibrated: the shortest rope, least sway over the side]
     start_swing_deg: float = 0.0  # over the rear, slewing counter-clockwise to the front
     turn_deg: float = 180.0  # [paper: about 180 deg]
-    # [calibrated] a step of the lever to 4.5 V (about 11 deg/s) and back to neutral at 180 deg:
-    # the abrupt start and stop give the largest reaction torque on the carrier (the skid's
-    # cause). The pose survives up to 5.25 V with the 1 m rope and overturns over the side at
-    # 5.5 V; 4.5 V keeps a margin.
-    volts: float = 4.5
+    # [calibrated] a step of the lever to 6.5 V (about 20 deg/s, within the speeds of the
+    # paper's case 3) and back to neutral at 180 deg: the abrupt stop over the front brakes the
+    # superstructure at the relief pressure, and its reaction torque slides the carrier round at
+    # medium and low friction (the skid comes at the stop; the start, over the rear, adds
+    # -0.1 deg). On the 2.8 m track (``model.WHEEL_HALF_TRACK``) the pose stands up to 7 V and
+    # overturns over the side at 7.5 V. Yaw skid high / medium / low (deg): 0.016 / 0.061 /
+    # 0.167 at 4.5 V, 0.021 / 0.29 / 0.57 at 5.5 V, 0.031 / 0.65 / 1.22 at 6 V, 0.035 / 1.07 /
+    # 1.95 at 6.5 V, 0.043 / 1.51 / 3.07 at 7 V (peak tilts then part by 7 %, against under 1 %
+    # at 6.5 V).
+    volts: float = 6.5
     after: float = 8.0  # s after the stop
     max_duration: float = 60.0
 
@@ -326,7 +334,7 @@ def _sway(sim) -> np.ndarray:
     ``Simulator.sway`` has the same signs (radial = in-plane, tangential = out-of-plane) and the
     same values while the carrier stands upright (``tests/test_cases.py`` pins both), but it
     measures the out-of-plane sway against the boom's luff axis, which tilts with the carrier:
-    a plumb rope then reads the luff axis' tilt (-2.9 mrad on wheels with the boom over the
+    a plumb rope then reads the luff axis' tilt (-1.9 mrad on wheels with the boom over the
     side in case 4's pose), so the two part by a few mrad in cases 1 and 4 and the case
     outputs keep this world-horizontal measure."""
     tip, hook = sim.boom_tip, sim.hook_position
