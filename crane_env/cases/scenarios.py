@@ -73,8 +73,8 @@ class GroundFailureCase:
     # (about 4,650 kg), so the crane would tip before any failure.
     telescope: float = 14.0  # m, q9
     # [calibrated] load radius from the swing axis (elevation 52.7 deg, ``elevation_on``):
-    # the middle of the range (9 - 12.5 m) in which both of the paper's outcomes come out; at
-    # 13 m the load, dropped at 15 deg, is dropped too late and the crane still overturns.
+    # the middle of the range (8 - 12 m) in which both of the paper's outcomes come out; at
+    # 12.5 m the load, dropped at 15 deg, is dropped too late and the crane still overturns.
     radius: float = 10.0  # m
     rope: float = 3.0  # m, q13 [calibrated: a short rope, the hook near the boom head]
     # [calibrated] over the front-left quadrant, on the diagonal: a, b, c carry, d carries nothing
@@ -212,7 +212,7 @@ class WheelFrictionCase:
     turn_deg: float = 180.0  # [paper: about 180 deg]
     # [calibrated] a step of the lever to 6.5 V (about 20 deg/s, within the speeds of the
     # paper's case 3) and back to neutral at 180 deg: the abrupt stop over the front brakes the
-    # superstructure at the relief pressure, and its reaction torque slides the carrier round at
+    # superstructure hard, and its reaction torque slides the carrier round at
     # medium and low friction (the skid comes at the stop; the start, over the rear, adds
     # -0.1 deg). On the 2.8 m track (``model.WHEEL_HALF_TRACK``) the pose stands up to 7 V and
     # overturns over the side at 7.5 V. Yaw skid high / medium / low (deg): 0.016 / 0.061 /
