@@ -349,9 +349,11 @@ def test_touchdowns_are_resolved_alike_at_1_600_and_1_1200_s():
 def test_tip_over_and_rocking_agree_at_1_600_and_1_1200_s(name):
     """The ground under a fails under 3 t at -135 deg (pads lift and land), or the boom swings
     through the weak diagonal (outrigger d lifts and sets down): the tilt at 1/600 and 1/1200 s
-    agree within 1e-3 deg (tip-over; 7.3e-4 with the old counts, 5.8e-4 now) and 5e-7 deg
-    (rocking; 5.3e-7 before, 2.8e-7 now), and the tip-over passes 10 deg at the same 1/600 s
-    sample (the 677th; with the old counts the 678th at 1/600 s against the 677th)."""
+    agree within 2.5e-3 deg (tip-over) and 5e-7 deg (rocking; 5.3e-7 before, 2.8e-7 now), and
+    the tip-over passes 10 deg at the same 1/600 s sample. The tip-over's figures changed with
+    the wheel geometry of the sheet's second revision (3 cm clearance, 1.4 m half-track: the
+    front-left wheel catches the tipping crane sooner, one more contact event): 1.73e-3 deg,
+    the 727th sample (with 5 cm and 1.25 m: 8.7e-4 deg, the 676th; 1e-3 was the bound then)."""
     from crane_env.physics import Ground
 
     def start(dt):
@@ -372,7 +374,7 @@ def test_tip_over_and_rocking_agree_at_1_600_and_1_1200_s(name):
     (a, dur), (b, _) = start(1 / 600), start(1 / 1200)
     ta, _ = _record(a, dur)
     tb, _ = _record(b, dur)
-    tol = 1e-3 if name == "tip_ground_failure" else 5e-7
+    tol = 2.5e-3 if name == "tip_ground_failure" else 5e-7
     assert np.abs(ta - tb).max() < tol * DEG, np.abs(ta - tb).max() / DEG
     if name == "tip_ground_failure":
         assert np.argmax(ta > 10 * DEG) == np.argmax(tb > 10 * DEG) > 0

@@ -139,7 +139,9 @@ def test_it_is_another_crane_with_its_own_numbers(crane):
     assert crane.boom_foot.height == pytest.approx(1.2 * ref.boom_foot.height, rel=1e-12)
     # the outriggers 1.2 x 5.8 m long (unchanged in proportion), 1.2 x 1.2 x 6 m wide
     assert crane.support_inradius() == pytest.approx(0.5 * 1.2 * 5.8, rel=1e-12)
-    assert crane.support_inradius("wheel") < 1.2 * 1.25 * 1.25  # a trapezoid: narrower in front
+    # a trapezoid: narrower in front (the reference's half-track, 1.4 m since the sheet's second
+    # revision, times 1.2 and the rear's 1.25)
+    assert crane.support_inradius("wheel") < 1.2 * ref.supports[4].position[1] * 1.25
     assert crane.total_mass_empty == pytest.approx(1.5 * ref.total_mass_empty, rel=1e-12)
     assert crane.wheel_gap == pytest.approx(1.2 * ref.wheel_gap, rel=1e-12)
     # the telescope's speed: 1.5 x the flow into 1.5 x the area
