@@ -126,9 +126,16 @@ def default_policies(env_id: str) -> str:
 
 # ---------------------------------------------------------------------------- episodes
 def run_episodes(
-    env_id: str, policy: str, seeds: list[int], n_trace: int, env_kwargs: dict | None = None
+    env_id: str,
+    policy: str,
+    seeds: list[int],
+    n_trace: int,
+    env_kwargs: dict | None = None,
+    replay: dict[int, dict] | None = None,
 ) -> list[dict]:
-    """Episodes of one policy on the given scenario seeds (one worker process)."""
+    """Episodes of one policy on the given scenario seeds (one worker process). ``replay``: the
+    oracle's records by seed (:mod:`agents.oracle`): the policy plays each record's action
+    sequence, which must end as the record says (bit for bit), else RuntimeError."""
     import warnings
 
     import gymnasium as gym
@@ -155,6 +162,8 @@ def run_episodes(
         obs, info = env.reset(seed=seed)
         if hasattr(pol, "reset"):
             pol.reset()
+        if replay is not None:
+            pol.load(replay[seed]["actions"])
         ret, cost, steps, start = 0.0, 0.0, 0, True
         peak, t_target = info["tilt_deg"], math.nan
         trace = {"t": [], "euler_deg": [], "forces": []} if k < n_trace else None
@@ -174,6 +183,12 @@ def run_episodes(
                 t_target = info["time"]
             if term or trunc:
                 break
+        if replay is not None:
+            want = replay[seed]["outcome"]
+            got = {"overturned": bool(info["overturned"]), "released": bool(info["payload_released"])}
+            got.update(ret=ret, steps=steps)
+            if any(got[k] != want[k] for k in got):
+                raise RuntimeError(f"the oracle's sequence for seed {seed} does not replay: {got} != {want}")
         out.append(
             {
                 "policy": policy,
@@ -415,6 +430,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=os.path.join("out", "evaluate"), help="parent folder: results go to <out>/<env>")
     p.add_argument("--workers", type=int, default=min(2, cpu_count()), help="worker processes")
     p.add_argument("--traces", type=int, default=3, help="scenarios whose time histories are plotted")
+    p.add_argument("--oracle-population", type=int, default=None, help="the oracle's CEM population (policy 'oracle')")
+    p.add_argument("--oracle-iterations", type=int, default=None, help="the oracle's CEM iterations")
     return p
 
 
@@ -443,6 +460,30 @@ def _env_kwargs_for(args, policies: list[tuple[str, str]], env_id: str) -> dict:
         listing = "; ".join(f"{k}: {v}" for k, v in runs.items())
         raise ValueError(f"the runs were trained with different env kwargs ({listing}): choose with --env-kwargs")
     return next(iter(runs.values()), {}) or {}
+
+
+def _oracle_records(args, policies, env_id: str, env_kwargs: dict, seeds: list[int], folder: str) -> dict:
+    """With the policy ``oracle``: its records by seed (:func:`agents.oracle.run_oracle`, cached
+    under ``<folder>/oracle``, computed in ``--workers`` processes) and their summary."""
+    if not any(spec == "oracle" for _, spec in policies):
+        return {}
+    from agents.oracle import OracleSettings, oracle_cache_dir, run_oracle, summary
+
+    kw = {}
+    if getattr(args, "oracle_population", None) is not None:
+        kw["population"] = args.oracle_population
+        kw["elites"] = max(1, min(OracleSettings.elites, args.oracle_population // 2))
+    if getattr(args, "oracle_iterations", None) is not None:
+        kw["iterations"] = args.oracle_iterations
+    settings = OracleSettings(**kw)
+    print(f"oracle: searching {len(seeds)} scenarios (cached under {os.path.join(folder, 'oracle')})", flush=True)
+    recs = run_oracle(env_id, seeds, env_kwargs, settings, args.workers, oracle_cache_dir(args.out, env_id))
+    s = summary(recs)
+    print(
+        f"oracle: {s['rollouts_mean']:.0f} rollouts, {s['wall_s_mean']:.1f} s of one worker per scenario",
+        flush=True,
+    )
+    return {"records": {r["seed"]: r for r in recs}, "summary": {**s, "settings": settings.to_dict()}}
 
 
 def evaluate(args: argparse.Namespace) -> dict:
@@ -477,7 +518,11 @@ def evaluate(args: argparse.Namespace) -> dict:
         jobs = [
             (label, spec, c, max(0, args.traces - int(i0))) for label, spec in policies for c, i0 in zip(chunks, starts)
         ]
-        calls = [(env_id, spec, c, nt, env_kwargs) for _, spec, c, nt in jobs]
+        replay = _oracle_records(args, policies, env_id, env_kwargs, seeds, folder)
+        calls = [
+            (env_id, spec, c, nt, env_kwargs, replay.get("records") if spec == "oracle" else None)
+            for _, spec, c, nt in jobs
+        ]
         if args.workers == 1:
             results = [run_episodes(*c) for c in calls]
         else:
@@ -499,7 +544,10 @@ def evaluate(args: argparse.Namespace) -> dict:
                 "stats": getattr(pol, "stats", None),
                 **table[label],
             }
-        keys = [k for k in next(iter(table.values())) if k not in ("spec", "model", "stats")]
+        for label, spec in policies:
+            if spec == "oracle":
+                table[label]["oracle"] = replay["summary"]
+        keys = [k for k in next(iter(table.values())) if k not in ("spec", "model", "stats", "oracle")]
         with open(os.path.join(out.staging, "results.csv"), "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(["policy", *keys, "spec"])

@@ -621,7 +621,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.episodes < 1 or args.workers < 1:
             raise ValueError("--episodes and --workers must be >= 1")
         env_kwargs = json.loads(args.env_kwargs) if args.env_kwargs else {}
-        settings = OracleSettings(population=args.population, iterations=args.iterations)
+        elites = max(1, min(OracleSettings.elites, args.population // 2))
+        settings = OracleSettings(population=args.population, iterations=args.iterations, elites=elites)
     except (ValueError, json.JSONDecodeError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -13,7 +13,7 @@ import numpy as np
 from agents.scripted import SCRIPTED, LiftOperator, LoadMomentLimiter
 
 #: every policy name make_policy knows
-POLICY_NAMES = (*SCRIPTED, "lift-limited")
+POLICY_NAMES = (*SCRIPTED, "lift-limited", "oracle")
 ALGOS = ("ppo", "sac", "td3")
 
 
@@ -177,7 +177,9 @@ def make_policy(name_or_path: str, env: Any, **kw):
 
     Names: ``no-action``, ``stop``, ``raise-boom``, ``drop-load``, ``retract-raise`` (tilt
     responses, :mod:`agents.scripted`), ``lift`` and ``lift-limited`` (LiftOperator, alone or in
-    a LoadMomentLimiter); anything ending in ``.zip`` or naming a file is an SB3 model (a
+    a LoadMomentLimiter); ``oracle`` (the oracle's best action sequences played back per
+    scenario, :mod:`agents.oracle`: evaluate.py loads them); anything ending in ``.zip`` or
+    naming a file is an SB3 model (a
     residual one, :mod:`agents.residual`, when its run's ``config.yml`` says so), a train.py run
     folder its best model (else its final one), each with its own normalisation statistics.
     """
@@ -186,6 +188,10 @@ def make_policy(name_or_path: str, env: Any, **kw):
         return SCRIPTED[name](env, **kw)
     if name == "lift-limited":
         return LoadMomentLimiter(LiftOperator(env), env, **kw)
+    if name == "oracle":  # the oracle's best sequences, played back (agents.oracle; evaluate.py)
+        from agents.oracle import OracleReplay
+
+        return OracleReplay(env)
     if name.endswith(".zip") or os.sep in name or os.path.exists(name):
         return load_sb3(name, env, **kw)
     raise ValueError(_suggest(name))
