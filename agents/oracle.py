@@ -34,7 +34,7 @@ outcome), with a summary per scenario set.
 CLI: ``python -m agents.oracle --env CraneRecover-v0 --episodes 10 --workers 2`` prints the
 crane-saved share, the saved-with-load share and NoAction's overturn share.
 
-Cost, measured on this 2-core machine (shared): see ``BUDGET`` below.
+Cost, measured on this 2-core machine (shared): see :data:`BUDGET`.
 """
 
 from __future__ import annotations
@@ -56,9 +56,12 @@ import numpy as np
 
 from agents.scripted import TiltResponse, _hold_levers
 
-#: the budget the default settings keep to: under an hour for the 200 held-out Recover
-#: scenarios on this machine with 2 workers (measured: see the README of the task / report)
-BUDGET = "under 1 h for 200 CraneRecover-v0 scenarios with 2 workers (about 36 s of one core per scenario)"
+#: the budget the default settings keep to, measured on this machine (2 cores, shared; 2
+#: workers, CraneRecover-v0, seeds 20000-20019): a rollout costs 0.05-0.15 s (overturns end
+#: early), a scenario at most ``max_rollouts`` = 256 of them (16-35 s of one worker where the
+#: CEM runs to its end), 4.0 s and 35 rollouts on average (most scenarios end in the family):
+#: 200 scenarios ~ 7 min with 2 workers, and under an hour even if every one ran out its budget
+BUDGET = "256 rollouts a scenario at most: under 1 h for 200 CraneRecover-v0 scenarios with 2 workers (~7 min typical)"
 
 #: outcome classes, best last
 SIM_ERROR, OVERTURNED, SAVED_RELEASED, SAVED_KEPT = -1, 0, 1, 2
@@ -81,9 +84,11 @@ class OracleSettings:
     pre_segments: int = 2
     #: CEM: segments without a failure (uniform)
     uniform_segments: int = 7
-    population: int = 16
-    iterations: int = 6
-    elites: int = 4
+    population: int = 32
+    iterations: int = 7
+    elites: int = 6
+    #: rollouts per scenario at most (the two scenario checks included, the final replay on top)
+    max_rollouts: int = 256
     init_std: float = 0.5
     min_std: float = 0.05
     #: CEM: the share of the new mean / std taken from the elites
@@ -92,7 +97,7 @@ class OracleSettings:
     stop_at_top: bool = True
 
     def __post_init__(self):
-        for name in ("population", "elites", "pre_segments", "uniform_segments"):
+        for name in ("population", "elites", "pre_segments", "uniform_segments", "max_rollouts"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"OracleSettings.{name} must be >= 1, got {getattr(self, name)!r}")
         if self.iterations < 0:
@@ -340,9 +345,8 @@ def solve(env_id: str, seed: int, env_kwargs: dict | None = None, settings: Orac
     def better(cand):
         return cand[0] > best[0]
 
-    family_best = None
     for name, op in members[1:]:
-        if settings.stop_at_top and best[0][0] >= top:
+        if (settings.stop_at_top and best[0][0] >= top) or rollouts >= settings.max_rollouts:
             break
         o, a = rollout(env, sc, op)
         rollouts += 1
@@ -350,10 +354,12 @@ def solve(env_id: str, seed: int, env_kwargs: dict | None = None, settings: Orac
         if better(cand):
             best = cand
     family_best = {"name": best[1], "class": best[0][0], "return": best[0][1]}
-    # CEM over offsets to the best family member's sequence
+    # CEM over offsets to the best family member's valve sequence; once a release saves the crane,
+    # the search is for a save with the load: without the release
     cem_iters = 0
     if settings.iterations > 0 and not (settings.stop_at_top and best[0][0] >= top):
         rng = np.random.default_rng([int(settings.seed), int(seed)])
+        keep_load = best[0][0] == SAVED_RELEASED and not lift
         base_seq = best[3]
         base = np.empty((n_steps, 4))
         m = min(len(base_seq), n_steps)
@@ -363,7 +369,7 @@ def solve(env_id: str, seed: int, env_kwargs: dict | None = None, settings: Orac
         bounds = segment_bounds(sc, t0, u.dt, n_steps, settings)
         K = len(bounds) - 1
         mean, std = np.zeros((K, 4)), np.full((K, 4), settings.init_std)
-        use_release = n_act == 5
+        use_release = n_act == 5 and not keep_load
         p_rel = 0.7 if len(rel_steps) else 0.3
         r_mean = (rel_steps[0] / (n_steps - 1)) if len(rel_steps) else (bounds[min(settings.pre_segments, K)] / n_steps)
         r_std = 0.15
@@ -379,6 +385,8 @@ def solve(env_id: str, seed: int, env_kwargs: dict | None = None, settings: Orac
                 ru[0] = r_mean
             scores = []
             for j in range(settings.population):
+                if rollouts >= settings.max_rollouts:
+                    break
                 rs = int(round(ru[j] * (n_steps - 1))) if flags[j] else None
                 seq = build_sequence(base, offs[j], bounds, rs, n_act)
                 o, a = rollout(env, sc, actions=seq)
@@ -387,6 +395,8 @@ def solve(env_id: str, seed: int, env_kwargs: dict | None = None, settings: Orac
                 scores.append(cand[0])
                 if better(cand):
                     best = cand
+            if len(scores) < settings.population:  # the rollout budget is spent
+                break
             order = sorted(range(settings.population), key=lambda j: scores[j], reverse=True)[: settings.elites]
             mean = alpha * offs[order].mean(axis=0) + (1 - alpha) * mean
             std = np.maximum(alpha * offs[order].std(axis=0) + (1 - alpha) * std, settings.min_std)

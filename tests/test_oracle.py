@@ -83,10 +83,10 @@ def test_cache_returns_the_same_records(tmp_path, monkeypatch):
     monkeypatch.setattr(oracle, "solve", no_search)
     assert run_oracle(ENV, seeds, settings=small, cache_dir=str(tmp_path)) == json.loads(json.dumps(first))
     # another setting is another key
-    other = oracle.cache_folder(str(tmp_path), oracle.cache_key(ENV, None, OracleSettings(population=5)))
+    other = oracle.cache_folder(str(tmp_path), oracle.cache_key(ENV, None, OracleSettings(population=7)))
     assert other != folder
     with pytest.raises(AssertionError, match="solved again"):
-        run_oracle(ENV, seeds, settings=OracleSettings(population=5), cache_dir=str(tmp_path))
+        run_oracle(ENV, seeds, settings=OracleSettings(population=7), cache_dir=str(tmp_path))
 
 
 def test_lift_record_replays():
