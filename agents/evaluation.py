@@ -212,6 +212,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=os.path.join("out", "evaluate"))
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--traces", type=int, default=3, help="scenarios whose time histories are plotted")
+    from agents.distributed import add_evaluate_arguments  # issue 16: --ray
+
+    add_evaluate_arguments(p)
     return p
 
 
@@ -242,7 +245,11 @@ def evaluate(args: argparse.Namespace) -> dict:
         for c, i0 in zip(chunks, np.cumsum([0] + [len(c) for c in chunks]))
     ]
     episodes: dict[str, list] = {p: [] for p in policies}
-    if args.workers == 1:
+    if getattr(args, "ray", None) is not None:  # issue 16: Ray actors, the same run_episodes
+        from agents.distributed import run_jobs_ray
+
+        results = run_jobs_ray(env_id, jobs, args.workers, args.ray)
+    elif args.workers == 1:
         results = [run_episodes(env_id, p, c, nt) for p, c, nt in jobs]
     else:
         # spawn, not fork: the parent may hold torch (an SB3 model checked above), whose thread
