@@ -125,6 +125,10 @@ def make_policy(name_or_path: str, env: Any, **kw):
         return SCRIPTED[name](env, **kw)
     if name == "lift-limited":
         return LoadMomentLimiter(LiftOperator(env), env, **kw)
+    if os.path.isdir(name):  # issue 16: an RLlib checkpoint or --engine rllib run folder
+        from agents.rllib_policy import load_rllib
+
+        return load_rllib(name, env)
     if name.endswith(".zip") or os.sep in name or os.path.exists(name):
         return load_sb3(name, env, **kw)
     raise ValueError(_suggest(name))

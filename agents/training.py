@@ -188,6 +188,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint-freq", type=int, default=50_000, help="env steps between checkpoints (0: none)")
     p.add_argument("--device", default="cpu", help="torch device (MLP policies run best on cpu)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from agents.distributed import add_train_arguments  # issue 16: --sweep, --engine rllib, --ray
+
+    add_train_arguments(p)
     return p
 
 
@@ -305,6 +308,10 @@ def _fixed_set(eval_env, n: int):
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from agents.distributed import train_main, wants_ray  # issue 16: Ray Tune sweeps, RLlib
+
+    if wants_ray(args):
+        return train_main(args)
     try:
         summary = train(args)
     except (ValueError, FileNotFoundError) as e:
