@@ -251,6 +251,11 @@ def train_main(args) -> int:
             from agents.sweep import run_sweep
 
             summary = run_sweep(args)
+            best = summary["best"]
+            summary = {
+                k: summary[k] for k in ("sweep", "folder", "trials", "errors", "unfinished", "wall_time_s", "score")
+            }
+            summary["best"] = best  # the variants' table is in the folder's sweep_summary.json
         else:
             from agents.rllib_engine import train_rllib
 
