@@ -165,18 +165,20 @@ def variants(spec: dict[str, Any]) -> list[dict[str, Any]]:
 _STEPS = re.compile(r"_(\d+)_steps\.zip$")
 
 
-def _evaluations(runs: str) -> list[tuple[int, float]]:
-    """(timesteps, mean return) of every evaluation in the trial's run folders, in order."""
-    rows: dict[int, float] = {}
+def _evaluations(runs: str) -> list[tuple[int, float, str]]:
+    """(timesteps, mean return, run folder) of every evaluation in the trial's run folders (a
+    resumed trial has two or more), in order of timesteps."""
+    rows: dict[int, tuple[float, str]] = {}
     for path in sorted(glob.glob(os.path.join(runs, "**", "evaluations.npz"), recursive=True), key=os.path.getmtime):
         try:
             with np.load(path) as d:
                 ts, res = d["timesteps"], d["results"]
         except Exception:  # noqa: BLE001 - being written right now: read it at the next poll
             continue
+        run = os.path.dirname(os.path.dirname(path))  # <run>/eval/evaluations.npz
         for t, r in zip(ts, res):
-            rows[int(t)] = float(np.mean(r))
-    return sorted(rows.items())
+            rows[int(t)] = (float(np.mean(r)), run)
+    return [(t, m, run) for t, (m, run) in sorted(rows.items())]
 
 
 def _latest_checkpoint(runs: str, trial_dir: str) -> tuple[int, str | None]:
@@ -260,13 +262,25 @@ def _trial(config: dict[str, Any], spec: dict[str, Any], exp: str) -> None:
         worker.start()
     else:
         worker = None
-    reported, best, last = 0, -math.inf, math.nan
+    # every report names the run folder of the best evaluation so far (its best_model.zip is
+    # the trial's best model): a scheduler may stop the trial at any report, the last included
+    reported, best, last, best_run = 0, -math.inf, math.nan, None
     while True:
         alive = worker is not None and worker.is_alive()
         evals = _evaluations(runs)
-        for t, m in evals[reported:]:
-            best, last = max(best, m), m
-            tune.report({"timesteps": t, "eval_reward": m, "best_eval_reward": best})
+        for t, m, run in evals[reported:]:
+            if m > best:
+                best, best_run = m, run
+            last = m
+            tune.report(
+                {
+                    "timesteps": t,
+                    "eval_reward": m,
+                    "best_eval_reward": best,
+                    "run_dir": run,
+                    "best_model": os.path.join(best_run, "best_model.zip"),
+                }
+            )
         reported = len(evals)
         if not alive:
             break
@@ -281,9 +295,8 @@ def _trial(config: dict[str, Any], spec: dict[str, Any], exp: str) -> None:
             "timesteps": int(summary["timesteps"]),
             "eval_reward": last,
             "best_eval_reward": best,
-            "run_dir": summary.get("run_dir"),
-            "best_model": summary.get("best_model"),
-            "finished": True,
+            "run_dir": summary.get("run_dir", evals[-1][2]),
+            "best_model": os.path.join(best_run, "best_model.zip"),
         }
     )
 
@@ -404,7 +417,7 @@ def run_sweep(args) -> dict[str, Any]:
                 "best_eval_reward": m.get("best_eval_reward"),
                 "eval_reward": m.get("eval_reward"),
                 "timesteps": m.get("timesteps"),
-                "finished": bool(m.get("finished")),
+                "finished": int(m.get("timesteps") or 0) >= spec["timesteps"],  # else stopped by the scheduler
                 "run_dir": m.get("run_dir"),
                 "best_model": m.get("best_model"),
                 "trial_dir": r.path,
