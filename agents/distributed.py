@@ -49,8 +49,10 @@ def init_ray(address: str | None = None, num_cpus: int | None = None, quiet: boo
         return False
     kw: dict[str, Any] = {"include_dashboard": False}
     if _is_local(address):
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # a local Ray reports nowhere
         path = os.pathsep.join(p for p in (PROJECT_ROOT, os.environ.get("PYTHONPATH", "")) if p)
         kw["runtime_env"] = {"env_vars": {"PYTHONPATH": path}}
+        kw["address"] = "local"  # a new Ray even where RAY_ADDRESS is set or a `ray start` cluster runs
         if num_cpus is not None:
             kw["num_cpus"] = int(num_cpus)
     else:

@@ -188,7 +188,9 @@ def train_rllib(args) -> dict[str, Any]:
     if timesteps < 1 or runners < 0 or per_runner < 1:
         raise ValueError("--timesteps and --n-envs must be >= 1, --env-runners >= 0")
     rl = rllib_config(hp)
-    env_kwargs = dict(getattr(args, "env_kwargs", None) or {})
+    env_kwargs = getattr(args, "env_kwargs", None) or {}
+    if not isinstance(env_kwargs, dict):
+        raise ValueError(f"--engine rllib takes env kwargs as a map, got {env_kwargs!r}")
     run = _run_dir(args.out, env_id, args.seed)
     with open(os.path.join(run, "config.yml"), "w") as f:
         yaml.safe_dump({env_id: {**hp, "n_timesteps": timesteps}}, f, sort_keys=False)
