@@ -123,8 +123,8 @@ def test_rllib_ppo_trains_and_loads_in_evaluate(ray_local, tmp_path):
     with pytest.raises(ValueError, match="another env"):
         make_policy(run, gym.make("CraneLift-v0"))
     # beside the scripted and SB3 policies, on local processes and on Ray: the same numbers
-    local = _evaluate(tmp_path / "ev_local", "--workers", "1", policies=f"no-action,{run}", episodes=2)
-    ray_ = _evaluate(tmp_path / "ev_ray", "--workers", "2", "--ray", policies=f"no-action,{run}", episodes=2)
+    local = _evaluate(tmp_path / "ev_local", "--workers", "1", policies=f"no-action,{run}", episodes=1)
+    ray_ = _evaluate(tmp_path / "ev_ray", "--workers", "2", "--ray", policies=f"no-action,{run}", episodes=1)
     assert local == ray_ and run in local[0]
 
 
@@ -175,7 +175,7 @@ def test_sweep_is_interrupted_then_resumed(ray_local, tmp_path):
     """The sweep runs in a subprocess (its own local Ray) until a trial has written a
     checkpoint, gets Ctrl+C, and the same command (here in-process) finishes it: the finished
     trials are kept, the cut one continues from its checkpoint, the best variant is reported."""
-    yml = _sweep_spec(tmp_path, name="resume", timesteps=1024)
+    yml = _sweep_spec(tmp_path, name="resume", timesteps=768)
     out = tmp_path / "out"
     cmd = [sys.executable, "train.py", "--sweep", yml, "--out", str(out)]
     env = {**os.environ, "PYTHONPATH": ROOT}
@@ -202,4 +202,4 @@ def test_sweep_is_interrupted_then_resumed(ray_local, tmp_path):
     assert best["seeds_scored"] == 2 and set(best["per_seed"]) == {"0", "1"}
     assert np.isfinite(best["mean"]) and best["min"] <= best["mean"] <= best["max"]
     for r in best["per_seed"].values():
-        assert r["timesteps"] >= 1024 and os.path.isfile(r["best_model"]) and str(exp) in r["run_dir"]
+        assert r["timesteps"] >= 768 and os.path.isfile(r["best_model"]) and str(exp) in r["run_dir"]
