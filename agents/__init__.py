@@ -6,7 +6,10 @@
 - :mod:`agents.training`: env construction, algorithms, hyperparameters and their checks, the
   ``train.py`` CLI (run folders, stop signals, safety figures in the logs);
 - :mod:`agents.evaluation`: the ``evaluate.py`` CLI (policies on one fixed scenario set, one
-  output folder per env, bounded intervals).
+  output folder per env, bounded intervals);
+- Ray (the ``scale`` extra, issue 16): :mod:`agents.distributed` (``evaluate.py --ray``),
+  :mod:`agents.sweep` (``train.py --sweep``), :mod:`agents.rllib_engine` (``train.py --engine
+  rllib``) and :mod:`agents.rllib_policy` (its checkpoints as policies).
 """
 
 from agents.policies import POLICY_NAMES, make_policy

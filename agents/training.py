@@ -18,7 +18,8 @@ group), SIGTERM and SIGHUP stop the training after the current step, save everyt
 0 with the summary (the vector-env workers do not see the signal and are closed normally).
 
 The argument checks and the parser live in :mod:`agents.train_cli`, the safety wrappers and the
-callbacks in :mod:`agents.train_callbacks`; their names are re-exported here.
+callbacks in :mod:`agents.train_callbacks`; their names are re-exported here. ``--sweep`` and
+``--engine rllib`` (Ray, issue 16) go to :mod:`agents.sweep` and :mod:`agents.rllib_engine`.
 """
 
 from __future__ import annotations
@@ -326,9 +327,15 @@ def _stats_of(model_path: str) -> str | None:
 
 def train(args: argparse.Namespace) -> dict[str, Any]:
     """Check the arguments (:func:`prepare`), make the run folder (printed first), train, save;
-    a stop signal ends the training early with everything saved."""
+    a stop signal ends the training early with everything saved. Off the main thread (a Ray
+    Tune trial, :mod:`agents.sweep`) no signal handlers are installed (Python allows them only
+    there): the caller stops the run."""
+    import threading
+
     plan = prepare(args)
     state: dict[str, Any] = {"signal": None}
+    if threading.current_thread() is not threading.main_thread():
+        return _train(args, plan, state)
 
     def on_signal(signum, frame):
         name = signal.Signals(signum).name
@@ -475,6 +482,10 @@ def _fixed_set(eval_env, n: int):
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from agents.distributed import train_main, wants_ray  # issue 16: Ray Tune sweeps, RLlib
+
+    if wants_ray(args):
+        return train_main(args)
     try:
         summary = train(args)
     except (ValueError, FileNotFoundError) as e:

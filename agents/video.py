@@ -37,8 +37,13 @@ def _int_list(text: str, what: str) -> list[int]:
 
 
 def resolve_policy(name: str) -> str:
-    """A run folder (holding model.zip, as agents/pretrained/<env>/) means its model.zip."""
+    """A run folder (holding model.zip, as agents/pretrained/<env>/) means its model.zip; an
+    RLlib checkpoint or ``--engine rllib`` run folder stays a folder (make_policy loads it)."""
     if os.path.isdir(name):
+        from agents.rllib_policy import is_rllib_path
+
+        if is_rllib_path(name):
+            return name
         path = os.path.join(name, "model.zip")
         if not os.path.isfile(path):
             raise FileNotFoundError(f"{name!r} is a folder without a model.zip")
