@@ -6,8 +6,10 @@ overturn rate, release rate (Recover) or success rate (Lift), episode cost, mean
 95th-percentile peak tilt, mean return, time to target (Lift), with 95 % intervals that keep to
 the figure's bounds (Wilson for rates, percentile bootstrap for means). A policy is a scripted
 operator's name, an SB3 model ``.zip`` or a train.py run folder (its best model, or with
-``--which final`` its final one; each with its own normalisation statistics), optionally
-``LABEL=...``. A run's env kwargs (its ``config.yml``) are applied to the env again.
+``--which final`` its final one; each with its own normalisation statistics), an RLlib
+checkpoint or ``train.py --engine rllib`` run folder, optionally ``LABEL=...``. A run's env
+kwargs (its ``config.yml``) are applied to the env again. ``--ray [ADDRESS]`` runs the same
+chunks of episodes on Ray actors (:mod:`agents.distributed`), with the same results.
 
 Each evaluation goes to its own folder, ``<out>/<env id>`` (a lock refuses a second evaluation
 into it while one runs; the files of a previous one are replaced all together at the end):
@@ -80,6 +82,10 @@ def policy_label(spec: str) -> str:
     if not (spec.endswith(".zip") or os.path.exists(spec)):
         return spec
     from agents.policies import resolve_model
+    from agents.rllib_policy import checkpoint_label, is_rllib_path, resolve_checkpoint
+
+    if os.path.isdir(spec) and is_rllib_path(spec):  # issue 16: an RLlib checkpoint or run
+        return checkpoint_label(resolve_checkpoint(spec))
 
     path = os.path.abspath(resolve_model(spec)) if os.path.isdir(spec) else os.path.abspath(spec)
     folder, name = os.path.split(path)
@@ -96,8 +102,10 @@ def policy_label(spec: str) -> str:
 
 def parse_policies(text: str, which: str = "best") -> list[tuple[str, str]]:
     """``(label, spec)`` per comma-separated entry (``LABEL=SPEC`` or ``SPEC``); a run folder
-    becomes its best or final model; labels made unique."""
+    becomes its best or final model (an ``--engine rllib`` run its best or final checkpoint);
+    labels made unique."""
     from agents.policies import resolve_model
+    from agents.rllib_policy import is_rllib_path, resolve_checkpoint
 
     out, seen = [], {}
     for item in (p.strip() for p in text.split(",")):
@@ -106,7 +114,7 @@ def parse_policies(text: str, which: str = "best") -> list[tuple[str, str]]:
         label, spec = item.split("=", 1) if "=" in item and not os.path.exists(item) else (None, item)
         spec = spec.strip()
         if os.path.isdir(spec):
-            spec = resolve_model(spec, which)
+            spec = resolve_checkpoint(spec, which) if is_rllib_path(spec) else resolve_model(spec, which)
         label = (label or "").strip() or policy_label(spec)
         seen[label] = seen.get(label, 0) + 1
         if seen[label] > 1:
@@ -432,14 +440,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--traces", type=int, default=3, help="scenarios whose time histories are plotted")
     p.add_argument("--oracle-population", type=int, default=None, help="the oracle's CEM population (policy 'oracle')")
     p.add_argument("--oracle-iterations", type=int, default=None, help="the oracle's CEM iterations")
+    from agents.distributed import add_evaluate_arguments  # issue 16: --ray [ADDRESS]
+
+    add_evaluate_arguments(p)
     return p
 
 
 def _run_env_kwargs(spec: str, env_id: str) -> dict | None:
     """The env kwargs of the train.py run a model belongs to (None: not a model of a run)."""
     from agents.policies import run_config
+    from agents.rllib_policy import is_rllib_path
 
-    if not (spec.endswith(".zip") and os.path.isfile(spec)):
+    if not ((spec.endswith(".zip") and os.path.isfile(spec)) or (os.path.isdir(spec) and is_rllib_path(spec))):
         return None
     hp = run_config(spec, env_id)
     return None if hp is None else dict(hp.get("env_kwargs") or {})
@@ -494,6 +506,10 @@ def evaluate(args: argparse.Namespace) -> dict:
     env_id = check_env_id(args.env)
     if args.episodes < 1 or args.workers < 1 or args.traces < 0 or args.seed0 < 0:
         raise ValueError("--episodes and --workers must be >= 1, --traces and --seed0 >= 0")
+    if getattr(args, "ray", None) is not None:
+        from agents.distributed import require_ray
+
+        require_ray("--ray")
     policies = parse_policies(args.policies or default_policies(env_id), args.which)
     env_kwargs = _env_kwargs_for(args, policies, env_id)
     env = check_env_kwargs(env_id, env_kwargs)
@@ -512,7 +528,8 @@ def evaluate(args: argparse.Namespace) -> dict:
     folder = os.path.join(args.out, env_id)
     title = f"{env_id}: {args.episodes} episodes, seeds {seeds[0]}-{seeds[-1]}"
     with OutputFolder(folder) as out:
-        print(f"{title}, {len(policies)} policies, {args.workers} worker(s) -> {folder}", flush=True)
+        where = "" if getattr(args, "ray", None) is None else f" on Ray ({args.ray})"
+        print(f"{title}, {len(policies)} policies, {args.workers} worker(s){where} -> {folder}", flush=True)
         chunks = [c.tolist() for c in np.array_split(seeds, max(1, min(args.workers, len(seeds))))]
         starts = np.cumsum([0] + [len(c) for c in chunks])
         jobs = [
@@ -523,7 +540,11 @@ def evaluate(args: argparse.Namespace) -> dict:
             (env_id, spec, c, nt, env_kwargs, replay.get("records") if spec == "oracle" else None)
             for _, spec, c, nt in jobs
         ]
-        if args.workers == 1:
+        if getattr(args, "ray", None) is not None:  # issue 16: Ray actors, the same chunks, the same run_episodes
+            from agents.distributed import run_jobs_ray
+
+            results = run_jobs_ray(calls, args.workers, args.ray)
+        elif args.workers == 1:
             results = [run_episodes(*c) for c in calls]
         else:
             # spawn, not fork: the parent holds torch (the SB3 models checked above), whose thread

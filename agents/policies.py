@@ -181,7 +181,9 @@ def make_policy(name_or_path: str, env: Any, **kw):
     scenario, :mod:`agents.oracle`: evaluate.py loads them); anything ending in ``.zip`` or
     naming a file is an SB3 model (a
     residual one, :mod:`agents.residual`, when its run's ``config.yml`` says so), a train.py run
-    folder its best model (else its final one), each with its own normalisation statistics.
+    folder its best model (else its final one), each with its own normalisation statistics; an
+    RLlib checkpoint or ``train.py --engine rllib`` run folder its RLModule with its observation
+    filter (:mod:`agents.rllib_policy`, loaded without Ray running).
     """
     name = str(name_or_path)
     if name in SCRIPTED:
@@ -192,6 +194,11 @@ def make_policy(name_or_path: str, env: Any, **kw):
         from agents.oracle import OracleReplay
 
         return OracleReplay(env)
+    if os.path.isdir(name):
+        from agents.rllib_policy import is_rllib_path, load_rllib
+
+        if is_rllib_path(name):  # issue 16: an RLlib checkpoint or a train.py --engine rllib run folder
+            return load_rllib(name, env)
     if name.endswith(".zip") or os.sep in name or os.path.exists(name):
         return load_sb3(name, env, **kw)
     raise ValueError(_suggest(name))

@@ -280,7 +280,8 @@ def build_parser() -> argparse.ArgumentParser:
             "the run folder: <out>/<env>/<algo>_s<seed>_<k>, printed first; Ctrl-C, SIGTERM or SIGHUP\n"
             "stop the training, save the model and exit 0 with the summary.\n"
             "example: python train.py --env CraneRecover-v1 --timesteps 200000 "
-            "--env-kwargs 'reward_weights:{release: 50}'"
+            "--env-kwargs 'reward_weights:{release: 50}'\n"
+            "Ray (the scale extra): --sweep FILE.yml (agents/hyperparams/sweep_ppo_recover.yml), --engine rllib"
         ),
     )
     p.add_argument("--env", default="CraneRecover-v1", help=f"env id: {', '.join(ENV_IDS)}")
@@ -336,4 +337,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default="cpu", help="torch device (MLP policies run best on cpu)")
     p.add_argument("--verbose", type=int, default=0, choices=(0, 1), help="1: SB3's tables of the logged values")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from agents.distributed import add_train_arguments  # issue 16: --sweep, --engine rllib, --env-runners, --ray
+
+    add_train_arguments(p)
     return p

@@ -212,7 +212,9 @@ class CraneVectorEnv(VectorEnv):
             setattr(e, name, v)
 
     def close_extras(self, **kwargs) -> None:
-        self._core.close()
+        core = getattr(self, "_core", None)  # None: __init__ raised (gymnasium 1.2's __del__ still closes)
+        if core is not None:
+            core.close()
 
 
 try:  # the SB3 face (stable-baselines3 is in the train extra)
