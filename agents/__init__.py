@@ -1,6 +1,7 @@
 """Operators for the crane environments: scripted responses and stable-baselines3 glue.
 
-- :mod:`agents.scripted`: the paper's tilt responses, a lift operator and a load moment limiter;
+- :mod:`agents.scripted`: the paper's tilt responses, a lift operator and the load-moment
+  limiters (the load-chart one, and v0 on the dynamic stability margin);
 - :mod:`agents.policies`: ``make_policy(name_or_path, env)`` (a name, a model ``.zip`` or a
   train.py run folder; each model with its own normalisation statistics, ``stats_path``);
 - :mod:`agents.training`: env construction, algorithms, hyperparameters and their checks, the
@@ -13,6 +14,7 @@ from agents.policies import POLICY_NAMES, make_policy
 from agents.scripted import (
     DropLoadOnTilt,
     LiftOperator,
+    LoadChartLimiter,
     LoadMomentLimiter,
     NoAction,
     RaiseBoomOnTilt,
@@ -29,5 +31,6 @@ __all__ = [
     "DropLoadOnTilt",
     "RetractAndRaise",
     "LiftOperator",
+    "LoadChartLimiter",
     "LoadMomentLimiter",
 ]

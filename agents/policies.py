@@ -10,10 +10,10 @@ from typing import Any
 
 import numpy as np
 
-from agents.scripted import SCRIPTED, LiftOperator, LoadMomentLimiter
+from agents.scripted import SCRIPTED, LiftOperator, LoadChartLimiter, LoadMomentLimiter
 
 #: every policy name make_policy knows
-POLICY_NAMES = (*SCRIPTED, "lift-limited")
+POLICY_NAMES = (*SCRIPTED, "lift-limited", "lift-limited-v0")
 ALGOS = ("ppo", "sac", "td3")
 
 
@@ -176,8 +176,10 @@ def make_policy(name_or_path: str, env: Any, **kw):
     """A policy with ``predict(obs, state, episode_start, deterministic)`` for ``env``.
 
     Names: ``no-action``, ``stop``, ``raise-boom``, ``drop-load``, ``retract-raise`` (tilt
-    responses, :mod:`agents.scripted`), ``lift`` and ``lift-limited`` (LiftOperator, alone or in
-    a LoadMomentLimiter); anything ending in ``.zip`` or naming a file is an SB3 model (a
+    responses, :mod:`agents.scripted`), ``lift`` and ``lift-limited`` (LiftOperator, alone or
+    behind the load-chart limiter, :class:`~agents.scripted.LoadChartLimiter`), ``lift-limited-v0``
+    (behind the v0 limiter on the dynamic stability margin, :class:`~agents.scripted.LoadMomentLimiter`,
+    for comparisons); anything ending in ``.zip`` or naming a file is an SB3 model (a
     residual one, :mod:`agents.residual`, when its run's ``config.yml`` says so), a train.py run
     folder its best model (else its final one), each with its own normalisation statistics.
     """
@@ -185,6 +187,8 @@ def make_policy(name_or_path: str, env: Any, **kw):
     if name in SCRIPTED:
         return SCRIPTED[name](env, **kw)
     if name == "lift-limited":
+        return LoadChartLimiter(LiftOperator(env), env, **kw)
+    if name == "lift-limited-v0":
         return LoadMomentLimiter(LiftOperator(env), env, **kw)
     if name.endswith(".zip") or os.sep in name or os.path.exists(name):
         return load_sb3(name, env, **kw)

@@ -29,7 +29,7 @@ import numpy as np
 def check_residual(residual: Any) -> dict[str, Any] | None:
     """The ``residual`` hyperparameter entry, validated: None or ``{"base": name, "scale": s,
     "limited": bool}`` with a scripted operator's name, 0 < s <= 2 and ``limited`` (default
-    False: the sum goes through a load-moment limiter)."""
+    False: the sum goes through the load-chart limiter)."""
     if residual is None or residual is False:
         return None
     from agents.policies import POLICY_NAMES
@@ -67,10 +67,10 @@ class _Given:
 def _limiter(env: gym.Env, limited: bool):
     if not limited:
         return None, None
-    from agents.scripted import LoadMomentLimiter
+    from agents.scripted import LoadChartLimiter
 
     given = _Given(int(env.action_space.shape[0]))
-    return given, LoadMomentLimiter(given, env)
+    return given, LoadChartLimiter(given, env)
 
 
 def _augmented_space(env: gym.Env) -> gym.spaces.Box:
@@ -90,8 +90,8 @@ class ResidualAction(gym.Wrapper):
     every reset. A NaN or infinite correction raises ValueError (as the env does). With the
     release action (Recover) the sum applies there too: from a base that keeps the payload
     (-1), a release (> 0) needs scale > 1. ``limited``: the sum then passes a
-    :class:`~agents.scripted.LoadMomentLimiter` (the safety device acts on what is applied,
-    learned part included).
+    :class:`~agents.scripted.LoadChartLimiter` (the load-chart limiter, share 0.9; the safety
+    device acts on what is applied, learned part included).
     """
 
     def __init__(self, env: gym.Env, base: str = "lift", scale: float = 0.5, limited: bool = False):

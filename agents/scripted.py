@@ -452,7 +452,38 @@ class LiftOperator(ScriptedOperator):
         return np.where(m < 0.02, 0.0, np.sign(u) * (deadband + (1.0 - deadband) * m))
 
 
-class LoadMomentLimiter(ScriptedOperator):
+class _Limiter(ScriptedOperator):
+    """Base of the limiters: wraps an operator (its action, then :meth:`_act` edits it); the
+    observation structure and model come from ``env_or_structure`` or the operator's reader."""
+
+    def __init__(self, operator: Any, env_or_structure: Any = None, scales: Any = None, **kw):
+        src = env_or_structure if env_or_structure is not None else getattr(operator, "obs", None)
+        if isinstance(src, ObservationReader):
+            src_structure, src_scales = src.structure, src.scales
+            env = src.env
+        else:
+            src_structure, src_scales, env = _structure_and_scales(src, scales)
+        if env is not None:
+            super().__init__(env, **kw)
+        else:
+            model = kw.get("model", getattr(operator, "model", None))
+            super().__init__(src_structure, src_scales, n_actions=getattr(operator, "n_actions", 4), model=model)
+        self.operator = operator
+        self.blocked: list[bool] = []
+
+    def reset(self) -> None:
+        super().reset()
+        if hasattr(self.operator, "reset"):
+            self.operator.reset()
+
+    def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
+        a, state = self.operator.predict(obs, state, episode_start, deterministic)
+        self._inner = np.asarray(a, dtype=np.float64).reshape(-1, self.n_actions)
+        out, _ = super().predict(obs, None, episode_start, deterministic)
+        return out, state
+
+
+class LoadMomentLimiter(_Limiter):
     """Wraps an operator and blocks the motions that raise the load moment past ``share`` of
     the tipping moment, as a crane's load moment limiter (LMI) does.
 
@@ -482,40 +513,17 @@ class LoadMomentLimiter(ScriptedOperator):
         hold_steps: int = 30,
         **kw,
     ):
-        src = env_or_structure if env_or_structure is not None else getattr(operator, "obs", None)
-        if isinstance(src, ObservationReader):
-            src_structure, src_scales = src.structure, src.scales
-            env = src.env
-        else:
-            src_structure, src_scales, env = _structure_and_scales(src, scales)
-        if env is not None:
-            super().__init__(env, **kw)
-        else:
-            model = kw.get("model", getattr(operator, "model", None))
-            super().__init__(src_structure, src_scales, n_actions=getattr(operator, "n_actions", 4), model=model)
+        super().__init__(operator, env_or_structure, scales, **kw)
         if not 0.0 < share < 1.0:
             raise ValueError(f"share must be in (0, 1), got {share!r}")
-        self.operator = operator
         self.share = float(share)
         self.hold_steps = int(hold_steps)
         self.inradius = self.model.support_inradius("outrigger")  # m
-        self.blocked: list[bool] = []
-
-    def reset(self) -> None:
-        super().reset()
-        if hasattr(self.operator, "reset"):
-            self.operator.reset()
 
     def used_share(self, obs: np.ndarray) -> np.ndarray:
         """(batch,) share of the tipping moment in use, 1 - margin / inradius."""
         o = np.asarray(obs, dtype=np.float64).reshape(-1, self.obs.n_obs)
         return 1.0 - np.clip(self.obs(o, "stability_margin"), 0.0, None) / self.inradius
-
-    def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
-        a, state = self.operator.predict(obs, state, episode_start, deterministic)
-        self._inner = np.asarray(a, dtype=np.float64).reshape(-1, self.n_actions)
-        out, _ = super().predict(obs, None, episode_start, deterministic)
-        return out, state
 
     def _act(self, obs, memory):
         a = self._inner.copy()
@@ -534,6 +542,90 @@ class LoadMomentLimiter(ScriptedOperator):
                 a[i, 2] = min(a[i, 2], 0.0)
                 a[i, 3] = min(a[i, 3], 0.0)
                 if falling:
+                    a[i, 0] = 0.0
+            self.blocked.append(bool(np.any(a[i] != before)))
+        return a
+
+
+class LoadChartLimiter(_Limiter):
+    """Wraps an operator and blocks the motions that raise the load share, the payload over
+    the load chart's static tipping payload of the present pose, past ``share`` (0.9), as a
+    crane's load-moment limiter reading its load chart does.
+
+    Signal: ``share = payload / chart(swing, elevation, telescope, mode)`` with the observed
+    payload, swing (from its sin and cos), boom elevation and telescope, and ``chart`` the
+    crane's :class:`~crane_env.physics.load_chart.LoadChart` (the compliant static tipping
+    payload on level ground, interpolated; :meth:`LoadChart.for_model` of the env's
+    ``base_model`` or ``model``, or ``chart``) for the support ``mode`` ("outriggers", the
+    envs' mode, or "wheels"; the observation does not tell it, a limiter is set to it). The
+    share is a function of pose and payload only: the load's sway, the base's rocking and a
+    support's lift-off do not move it (the dynamic stability margin does, which made
+    :class:`LoadMomentLimiter` block during sway dips).
+
+    While ``share >= self.share`` the lever components that raise the share are set to zero:
+    boom down (action 1 < 0), telescope out (2 > 0), and slewing (0) toward lower capacity,
+    where the chart's slope in swing says the share grows (``a_0 dshare/dswing > 0``); the
+    motions that lower it (boom up, telescope in, slewing toward more capacity) pass, and so do
+    lowering the hook and the release. Hoisting (3 > 0) does not change the static share (the
+    rope does not enter the chart) but is blocked too, as a real limiter's hoist-up cut-off:
+    the payload is the load's mass whether it hangs or still rests on the ground, and hoisting
+    an overload is what lifts it off. ``blocked`` (per batch row) says whether the last call
+    blocked anything, ``shares`` holds the last call's shares. No hold time is needed: the share
+    moves only with the pose.
+    """
+
+    def __init__(
+        self,
+        operator: Any,
+        env_or_structure: Any = None,
+        scales: Any = None,
+        share: float = 0.9,
+        mode: str = "outriggers",
+        chart: Any = None,
+        **kw,
+    ):
+        super().__init__(operator, env_or_structure, scales, **kw)
+        from crane_env.physics.load_chart import MODES, LoadChart
+
+        if not 0.0 < share <= 1.0:
+            raise ValueError(f"share must be in (0, 1], got {share!r}")
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        if chart is not None and not isinstance(chart, LoadChart):
+            raise ValueError(f"chart must be a LoadChart, got {type(chart).__name__}")
+        self.share = float(share)
+        self.mode = mode
+        self.chart = chart if chart is not None else LoadChart.for_model(self.model)
+        self.shares = np.zeros(0)
+
+    def shares_and_slopes(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(batch,) load shares payload / chart and their slopes d share / d swing (1/rad)."""
+        o = np.asarray(obs, dtype=np.float64).reshape(-1, self.obs.n_obs)
+        r = self.obs
+        swing = np.arctan2(r(o, "swing_sin"), r(o, "swing_cos"))
+        limit, dlimit = self.chart.limits(swing, r(o, "boom_elevation"), r(o, "telescope"), self.mode)
+        payload = np.maximum(r(o, "payload"), 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            share = np.where(limit > 0.0, payload / limit, np.where(payload > 0.0, np.inf, 0.0))
+            slope = np.where(limit > 0.0, -payload * dlimit / (limit * limit), 0.0)
+        return share, slope
+
+    def used_share(self, obs: np.ndarray) -> np.ndarray:
+        """(batch,) load share: payload over the chart's static tipping payload of the pose."""
+        return self.shares_and_slopes(obs)[0]
+
+    def _act(self, obs, memory):
+        a = self._inner.copy()
+        share, slope = self.shares_and_slopes(obs)
+        self.shares = share
+        self.blocked = []
+        for i in range(a.shape[0]):
+            before = a[i].copy()
+            if share[i] >= self.share:
+                a[i, 1] = max(a[i, 1], 0.0)  # boom down
+                a[i, 2] = min(a[i, 2], 0.0)  # telescope out
+                a[i, 3] = min(a[i, 3], 0.0)  # hoisting (the cut-off)
+                if a[i, 0] * slope[i] > 0.0:  # slewing toward lower capacity
                     a[i, 0] = 0.0
             self.blocked.append(bool(np.any(a[i] != before)))
         return a

@@ -319,7 +319,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--residual-limited",
         action="store_true",
-        help="pass the residual sum through the load-moment limiter (the limiter acts on the learned part too)",
+        help="pass the residual sum through the load-chart limiter (the limiter acts on the learned part too)",
     )
     p.add_argument("--out", default="runs", help="parent folder of the run folder")
     p.add_argument("--resume", default=None, help="model .zip to continue training (its statistics too)")
