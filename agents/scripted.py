@@ -270,9 +270,10 @@ class LiftOperator(ScriptedOperator):
 
     Measured with ``python evaluate.py --env CraneLift-v0`` (200 scenarios, seeds
     20000-20199): 92.0 % success and 6.5 % overturns alone, 56.0 % and 6.0 % behind the
-    load-moment limiter (which blocks hoisting, luffing down and slewing while the dynamic
-    margin dips). It was developed on seeds 20000-20039 and 30000-30059; on seeds 40000-40199,
-    which it never saw, 86.0 % / 13.0 % alone and 61.5 % / 5.5 % limited. Its overturns mostly
+    v0 load-moment limiter (:class:`LoadMomentLimiter`, now ``lift-limited-v0``, which blocks
+    hoisting, luffing down and slewing while the dynamic margin dips). It was developed on
+    seeds 20000-20039 and 30000-30059; on seeds 40000-40199, which it never saw, 86.0 % /
+    13.0 % alone and 61.5 % / 5.5 % limited (v0). Its overturns mostly
     come in scenarios with a ground failure (10 of 13 on seeds 20000-20199), to which it does
     not respond (the tilt responses and the limiter are the safety layers).
     """

@@ -25,11 +25,20 @@ Lookup: :func:`chart_limit`, a compiled multilinear interpolation (periodic in s
 at the edges) that also returns the derivative in swing; :meth:`LoadChart.limit` and
 :meth:`LoadChart.limits` call it for one pose or arrays. Linear interpolation cuts the peaks of
 the limit over swing (where the tipping edge changes, near the polygon's corner directions: the
-chart under-reads there, on the safe side) and over-reads a little where the limit is convex
-(telescope, elevation).
+chart under-reads there, on the safe side; the refined swing nodes sit there) and over-reads a
+little where the limit is convex between nodes.
 
-Grid and accuracy of the default grid (:data:`DEFAULT_GRID`, 5 deg x 2 deg x 0.5 m): see
-:func:`interpolation_error` and ``python -m crane_env.physics.load_chart --check 2000``.
+Grid of the shipped chart (:data:`DEFAULT_GRID`): swing cells of 10 deg halved down to
+0.625 deg where a 10 deg cell misses the peaks by more than 2 % (88 nodes on outriggers, 154 on
+wheels, whose limit falls steeply toward the sides), elevation 2 deg (40 nodes over 0-78 deg),
+telescope 0.5 m (20 nodes over 9.5-19 m): 193 600 limits, built in 175 s on a shared 2-core
+machine (``python -m crane_env.physics.load_chart --write``). Its error against direct calls
+at 1000 random off-grid poses per mode (``python -m crane_env.physics.load_chart --check
+1000``; :func:`interpolation_error`), relative where the direct limit is 300 kg or more (and
+under cap / 3): outriggers median 0.64 %, 95 % within 1.7 %, 99 % within 2.5 %, at most 3.4 %;
+wheels median 0.48 %, 1.8 %, 3.5 %, at most 4.5 %; the largest errors are over-reads (chart
+above the limit, where the limit is convex between nodes). Under 300 kg the error is at most
+15 kg (outriggers) and 50 kg (wheels). A set share of 0.9 leaves room for it.
 
 Cache: the reference crane's chart ships as package data (``data/load_chart_reference.npz``)
 with its key, a hash of the chart version, the grid and the packed parameters the statics read
