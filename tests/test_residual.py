@@ -45,9 +45,13 @@ def test_zero_correction_is_the_base_operator_bit_for_bit():
 
 
 def test_limited_zero_correction_is_the_limited_operator_bit_for_bit():
-    """With ``limited`` the sum passes the load-moment limiter: a zero correction on ``lift`` is
-    ``lift-limited``, the limiter's blocks included."""
-    env = gym.make("CraneLift-v0")
+    """With ``limited`` the sum passes the load-chart limiter: a zero correction on ``lift`` is
+    ``lift-limited``, the limiter's blocks included (payloads of 88-95 % of the static limit,
+    so that it blocks)."""
+    from crane_env.envs.scenario import ScenarioRanges
+
+    heavy = ScenarioRanges(load_fraction=(0.88, 0.95))
+    env = gym.make("CraneLift-v0", ranges=heavy)
     base = make_policy("lift-limited", env)
     blocked = []
 
@@ -58,7 +62,7 @@ def test_limited_zero_correction_is_the_limited_operator_bit_for_bit():
 
     obs_base, r_base = _episode(env, limited, steps=120)
     assert sum(blocked) > 10  # on this scenario the limiter blocks motions
-    wrapped = ResidualAction(gym.make("CraneLift-v0"), base="lift", scale=0.5, limited=True)
+    wrapped = ResidualAction(gym.make("CraneLift-v0", ranges=heavy), base="lift", scale=0.5, limited=True)
     obs_res, r_res = _episode(wrapped, lambda o: np.zeros(4, np.float32), steps=120)
     n = env.observation_space.shape[0]
     np.testing.assert_array_equal(obs_res[:, :n], obs_base)
