@@ -10,10 +10,10 @@ from typing import Any
 
 import numpy as np
 
-from agents.scripted import SCRIPTED, LiftOperator, LoadMomentLimiter
+from agents.scripted import SCRIPTED, LiftOperator, LoadChartLimiter, LoadMomentLimiter
 
 #: every policy name make_policy knows
-POLICY_NAMES = (*SCRIPTED, "lift-limited", "oracle")
+POLICY_NAMES = (*SCRIPTED, "lift-limited", "lift-limited-v0", "oracle")
 ALGOS = ("ppo", "sac", "td3")
 
 
@@ -176,10 +176,11 @@ def make_policy(name_or_path: str, env: Any, **kw):
     """A policy with ``predict(obs, state, episode_start, deterministic)`` for ``env``.
 
     Names: ``no-action``, ``stop``, ``raise-boom``, ``drop-load``, ``retract-raise`` (tilt
-    responses, :mod:`agents.scripted`), ``lift`` and ``lift-limited`` (LiftOperator, alone or in
-    a LoadMomentLimiter); ``oracle`` (the oracle's best action sequences played back per
-    scenario, :mod:`agents.oracle`: evaluate.py loads them); anything ending in ``.zip`` or
-    naming a file is an SB3 model (a
+    responses, :mod:`agents.scripted`), ``lift`` and ``lift-limited`` (LiftOperator, alone or
+    behind the load-chart limiter, :class:`~agents.scripted.LoadChartLimiter`), ``lift-limited-v0``
+    (behind the v0 limiter on the dynamic stability margin, :class:`~agents.scripted.LoadMomentLimiter`,
+    for comparisons); ``oracle`` (the oracle's best action sequences played back per scenario,
+    :mod:`agents.oracle`: evaluate.py loads them); anything ending in ``.zip`` or naming a file is an SB3 model (a
     residual one, :mod:`agents.residual`, when its run's ``config.yml`` says so), a train.py run
     folder its best model (else its final one), each with its own normalisation statistics; an
     RLlib checkpoint or ``train.py --engine rllib`` run folder its RLModule with its observation
@@ -189,6 +190,8 @@ def make_policy(name_or_path: str, env: Any, **kw):
     if name in SCRIPTED:
         return SCRIPTED[name](env, **kw)
     if name == "lift-limited":
+        return LoadChartLimiter(LiftOperator(env), env, **kw)
+    if name == "lift-limited-v0":
         return LoadMomentLimiter(LiftOperator(env), env, **kw)
     if name == "oracle":  # the oracle's best sequences, played back (agents.oracle; evaluate.py)
         from agents.oracle import OracleReplay
