@@ -251,3 +251,15 @@ def test_every_documented_range_value_gives_a_valid_episode_or_a_clear_error(env
                 assert np.all(np.isfinite(obs)) and math.isfinite(r), (name, value, info["sim_error"])
                 if term or trunc:
                     break
+
+
+def test_the_release_lever_acts_past_half_travel_at_v1():
+    """v1 drops the payload only for action[4] > 0.5 (a policy's exploration noise around 0 does
+    not drop it); v0 for action[4] > 0."""
+    for env_id, below, above in (("CraneRecover-v1", 0.45, 0.55), ("CraneRecover-v0", -0.05, 0.05)):
+        env = gym.make(env_id).unwrapped
+        env.reset(seed=0)
+        _, _, _, _, info = env.step(np.array([0, 0, 0, 0, below]))
+        assert not info["payload_released"], env_id
+        _, _, _, _, info = env.step(np.array([0, 0, 0, 0, above]))
+        assert info["payload_released"] and info["reward_release"] == -env.weights.release, env_id

@@ -31,6 +31,10 @@ CraneLift-v0: &cranelift
   clip_range: 0.2
   policy_kwargs: {net_arch: [256, 256], log_std_init: -1.0}
 # v1 (the tasks of issue 14) starts from the same hyperparameters
-CraneRecover-v1: *cranerecover
+CraneRecover-v1:
+  <<: *cranerecover
+  # the release lever acts past 0.5 at v1: with std 0.135 a step releases by noise with p ~ 1e-4,
+  # so exploration sees episodes that keep the load (at std 0.37 every episode released at once)
+  policy_kwargs: {net_arch: [256, 256], log_std_init: -2.0}
 # v1 (the tasks of issue 14) starts from the same hyperparameters
 CraneLift-v1: *cranelift

@@ -34,6 +34,8 @@ from crane_env.physics.measures import (
 )
 from crane_env.physics.model import N_SUPPORTS, SUPPORT_NAMES, CraneModel
 
+#: v1: action[4] must exceed this to release the payload (v0: 0)
+RELEASE_THRESHOLD_V1 = 0.5
 #: simulator status codes -> info["sim_error"]
 _SIM_ERRORS = {
     1: "non-finite state",
@@ -68,7 +70,7 @@ class CraneEnv(gym.Env):
     | 1 | boom valve voltage (+: boom up) | V | x 10, clipped |
     | 2 | telescope valve voltage (+: out) | V | x 10, clipped |
     | 3 | winch valve voltage (+: rope in, load up) | V | x 10, clipped |
-    | 4 | release the payload when > 0 (Recover, ``release_action=True``) | - | threshold 0 |
+    | 4 | release the payload when > 0.5 (v1; > 0 at v0) (Recover, ``release_action=True``) | - | threshold |
 
     Out-of-range values are clipped to [-1, 1]; a NaN or infinite action raises ValueError.
     The voltages are held for the control period (``control_period``, 0.1 s) and fed to the
@@ -161,7 +163,9 @@ class CraneEnv(gym.Env):
     - v1 (issue 14; the physics of issue 13): the task changed, not the physics, which v0 runs
       too. Every reward term bounded per step and the shaping weighted under the alive reward
       (see Rewards); the release costs 60 instead of 20 (v0's reward made "always drop the
-      load" the optimum); the terminal state is absorbing; the outrigger pads draw steel-on-ground
+      load" the optimum) and needs the release lever past half travel (action[4] > 0.5, v0: >
+      0: a policy's exploration noise around 0 dropped the load within its first steps, so it
+      never saw an episode that kept it); the terminal state is absorbing; the outrigger pads draw steel-on-ground
       friction (``ScenarioRanges.pad_friction``, mu_s 0.4-0.7; v0 gave them the wheels' level,
       down to the paper's ice-like 0.08) with the site slope kept to what the pads hold; named
       difficulties; ranges checked at construction (v0 too). v0 stays registered, unchanged, for
@@ -253,6 +257,9 @@ class CraneEnv(gym.Env):
             raise ValueError(f"target_tolerance must be > 0, got {target_tolerance!r}")
         self.target_tolerance = float(target_tolerance)
         self.release_action = self.task.release_by_default if release_action is None else bool(release_action)
+        #: the release lever's travel past which the payload is dropped (v1: a deliberate push
+        #: past half travel, so that a policy's exploration noise around 0 does not drop it)
+        self.release_threshold = 0.0 if self.version == 0 else RELEASE_THRESHOLD_V1
         self.render_mode = render_mode
         self.sampler = ScenarioSampler(self.base_model, self.ranges, self.task, self.sim)
         # ranges whose draws cannot give an episode are refused now, not at some later reset
@@ -390,7 +397,7 @@ class CraneEnv(gym.Env):
             return a, False, False
         sim = self.sim
         released_now = False
-        if self.release_action and a[4] > 0.0 and sim.payload > 0.0:
+        if self.release_action and a[4] > self.release_threshold and sim.payload > 0.0:
             sim.drop_load()
             released_now = True
             self._released = True
