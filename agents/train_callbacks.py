@@ -4,10 +4,12 @@ safety statistics, the SB3 callbacks that log them, :func:`safety_means`."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import os
 import sys
 from collections import deque
+from copy import deepcopy
 
 import gymnasium as gym
 import numpy as np
@@ -64,6 +66,39 @@ class EpisodeSafety(gym.Wrapper):
 
 
 # ---------------------------------------------------------------------------- callbacks
+def _vec_normalize(venv):
+    """The first VecNormalize in a VecEnv's wrapper chain, or None."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
+
+    while isinstance(venv, VecEnvWrapper):
+        if isinstance(venv, VecNormalize):
+            return venv
+        venv = venv.venv
+    return None
+
+
+def sync_normalization(training_env, eval_env) -> None:
+    """The evaluation env's VecNormalize statistics set to the training env's (SB3's
+    ``sync_envs_normalization`` for wrapper chains that differ: each env's first VecNormalize)."""
+    train_norm, eval_norm = _vec_normalize(training_env), _vec_normalize(eval_env)
+    if train_norm is not None and eval_norm is not None:
+        eval_norm.obs_rms = deepcopy(train_norm.obs_rms)
+        eval_norm.ret_rms = deepcopy(train_norm.ret_rms)
+
+
+@contextlib.contextmanager
+def _sb3_sync_skipped():
+    """SB3's EvalCallback without its own normalisation sync (done by ``sync_normalization``)."""
+    import stable_baselines3.common.callbacks as cb
+
+    saved = cb.sync_envs_normalization
+    cb.sync_envs_normalization = lambda *a, **k: None
+    try:
+        yield
+    finally:
+        cb.sync_envs_normalization = saved
+
+
 def _callbacks():
     """The callback classes (SB3 imported only when training)."""
     from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
@@ -117,7 +152,12 @@ def _callbacks():
             due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
             if due:
                 self._eval_episodes = []
-            go_on = super()._on_step()
+                sync_normalization(self.training_env, self.eval_env)
+            # SB3's own sync walks both wrapper chains in step and asserts they match; the
+            # batched training env has its wrappers at the VecEnv level (agents.vec_wrappers),
+            # the evaluation env per env: synced above instead
+            with _sb3_sync_skipped():
+                go_on = super()._on_step()
             if due and self._eval_episodes:
                 self.last = {"timesteps": int(self.num_timesteps), "mean_reward": float(self.last_mean_reward)}
                 self.last.update(safety_means(self._eval_episodes, self.release))
