@@ -56,3 +56,22 @@ def test_batched_training_env_matches_subproc(env_id, residual):
 def test_make_env_refuses_an_unknown_vec_env():
     with pytest.raises(ValueError, match="vec_env"):
         make_env("CraneRecover-v1", 2, vec_env="threads")
+
+
+@pytest.mark.slow
+def test_train_py_on_the_batched_env_evaluates_and_saves_the_best_model(tmp_path):
+    """train.py with n_envs 2 on the batched env, VecNormalize and an evaluation: the evaluation
+    env gets the training statistics (the wrapper chains differ: agents.train_callbacks.
+    sync_normalization) and the best model is saved with them."""
+    from agents.training import main
+
+    rc = main(
+        [
+            "--env", "CraneRecover-v1", "--timesteps", "2048", "--n-envs", "2", "--eval-freq", "1024",
+            "--eval-episodes", "1", "--checkpoint-freq", "0", "--no-progress", "--out", str(tmp_path),
+            "--hyperparams", "n_steps:256", "batch_size:64",
+        ]
+    )  # fmt: skip
+    assert rc == 0
+    run = tmp_path / "CraneRecover-v1" / "ppo_s0_1"
+    assert (run / "best_model.zip").exists() and (run / "best_model_vecnormalize.pkl").exists()
