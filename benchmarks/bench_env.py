@@ -29,6 +29,8 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the envs benchmarked (the current task versions)
+BENCH_IDS = ("CraneLift-v1", "CraneRecover-v1")
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
@@ -104,7 +106,7 @@ def main(argv=None) -> int:
             pass
     n = args.steps or (200 if args.quick else 5000)
     figures = {}
-    for env_id in ("CraneLift-v0", "CraneRecover-v0"):
+    for env_id in BENCH_IDS:
         for name, v in measure(env_id, n).items():
             key = f"{name} ({env_id})"
             figures[key] = v

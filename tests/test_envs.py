@@ -275,7 +275,7 @@ def test_bench_env_runs_and_prints_its_figures():
         cwd=root,
     )
     assert r.returncode == 0, r.stderr
-    for env_id in ENV_IDS:
+    for env_id in ("CraneLift-v1", "CraneRecover-v1"):  # bench_env.BENCH_IDS
         assert re.search(rf"^env layer overhead \(%\) \({env_id}\): -?[0-9.]+$", r.stdout, re.M), r.stdout
         assert re.search(rf"^env steps per second \({env_id}\): [0-9.]+$", r.stdout, re.M)
 

@@ -183,7 +183,7 @@ def test_evaluate_checks_out_before_running(tmp_path):
     (tmp_path / "file").write_text("")
     r = _run("evaluate.py", "--policies", "stop", "--episodes", "50", "--out", str(tmp_path / "file"))
     assert r.returncode == 2 and "cannot write" in r.stderr and "overturn" not in r.stdout
-    folder = tmp_path / "out" / "CraneRecover-v0"
+    folder = tmp_path / "out" / "CraneRecover-v1"  # evaluate.py's default env
     folder.mkdir(parents=True)
     (folder / ".evaluate.lock").write_text(str(os.getpid()))  # an evaluation (this test) running there
     r = _run("evaluate.py", "--policies", "stop", "--episodes", "50", "--out", str(tmp_path / "out"))
@@ -195,7 +195,7 @@ def test_evaluate_checks_out_before_running(tmp_path):
     [
         (["--policies", "no-acton"], "no-action"),
         (["--policies", "missing/best_model.zip"], "no model file"),
-        (["--env", "CraneRecover-v1"], "CraneRecover-v0"),
+        (["--env", "CraneRecover-v9"], "CraneRecover-v1"),
         (["--env", "CraneLift-v0", "--policies", "drop-load"], "release"),
         (["--env-kwargs", "foo:1"], "unknown env kwarg"),
     ],

@@ -37,7 +37,7 @@ def test_a_stop_signal_saves_everything_and_exits_0(sig, to_group, tmp_path):
         assert first.startswith("run folder: "), first + p.stderr.read()[-2000:]
         run = first.split(": ", 1)[1].strip()
         second = p.stdout.readline()  # printed once learning has started (the workers exist)
-        assert second.startswith("training PPO on CraneRecover-v0"), second
+        assert second.startswith("training PPO on CraneRecover-v1"), second  # train.py's default env
         # a first rollout of 2 x 32 steps collected and logged (progress.csv written): then signal
         progress = os.path.join(run, "progress.csv")
         while not (os.path.exists(progress) and os.path.getsize(progress) > 0):
