@@ -48,6 +48,9 @@ def test_a_stop_signal_saves_everything_and_exits_0(sig, to_group, tmp_path):
         out, err = p.communicate()
     finally:
         timer.cancel()
+        if p.poll() is None:  # a failed check above: never leave a million-step training running
+            os.killpg(p.pid, signal.SIGKILL)
+            p.communicate()
     assert p.returncode == 0, err[-3000:]
     assert f"{sig.name}: stopping" in err
     for bad in ("Traceback", "EOFError", "BrokenPipeError", "KeyboardInterrupt"):
