@@ -30,12 +30,10 @@ ConnectorV2), with env runners that spread over a Ray cluster.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
 import shutil
-import signal
 import sys
 import time
 from typing import Any
@@ -205,22 +203,10 @@ def train_rllib(args) -> dict[str, Any]:
     plan = prepare_rllib(args)
     state: dict[str, Any] = {"signal": None}
 
-    def on_signal(signum, frame):
-        name = signal.Signals(signum).name
-        if state["signal"] is not None:
-            raise KeyboardInterrupt  # a second one: stop now, still saving
-        state["signal"] = name
-        with contextlib.suppress(OSError):
-            os.write(2, f"\n{name}: stopping after this iteration, saving the checkpoint\n".encode())
+    from agents.training import stop_signals_caught
 
-    from agents.training import STOP_SIGNALS
-
-    old = {s_: signal.signal(s_, on_signal) for s_ in STOP_SIGNALS}
-    try:
+    with stop_signals_caught(state, "stopping after this iteration, saving the checkpoint"):
         return _train_rllib(args, plan, state)
-    finally:
-        for s_, h in old.items():
-            signal.signal(s_, h)
 
 
 def _train_rllib(args, plan: dict[str, Any], state: dict[str, Any]) -> dict[str, Any]:

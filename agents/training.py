@@ -355,17 +355,27 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     if threading.current_thread() is not threading.main_thread():
         return _train(args, plan, state)
 
+    with stop_signals_caught(state, "stopping after this step, saving the model"):
+        return _train(args, plan, state)
+
+
+@contextlib.contextmanager
+def stop_signals_caught(state: dict, message: str):
+    """While in the block, a first STOP_SIGNALS signal sets ``state["signal"]`` to its name and
+    writes ``<name>: <message>`` to stderr (the run stops at its next check, saving); a second
+    raises KeyboardInterrupt. The previous handlers come back afterwards (main thread only)."""
+
     def on_signal(signum, frame):
         name = signal.Signals(signum).name
         if state["signal"] is not None:
             raise KeyboardInterrupt  # a second one: stop now, still saving
         state["signal"] = name
         with contextlib.suppress(OSError):
-            os.write(2, f"\n{name}: stopping after this step, saving the model\n".encode())
+            os.write(2, f"\n{name}: {message}\n".encode())
 
     old_handlers = {s: signal.signal(s, on_signal) for s in STOP_SIGNALS}
     try:
-        return _train(args, plan, state)
+        yield
     finally:
         for s, h in old_handlers.items():
             signal.signal(s, h)
