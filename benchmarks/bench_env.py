@@ -98,6 +98,11 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="few steps (smoke test)")
     ap.add_argument("--steps", type=int, default=None, help="control steps per id")
     ap.add_argument("--json", metavar="PATH")
+    ap.add_argument(
+        "--ids",
+        default=",".join(BENCH_IDS),
+        help="comma-separated env ids (default: the current task versions; CraneLift-v0 compares with older trees)",
+    )
     args = ap.parse_args(argv)
     if hasattr(os, "sched_setaffinity"):
         try:
@@ -106,7 +111,7 @@ def main(argv=None) -> int:
             pass
     n = args.steps or (200 if args.quick else 5000)
     figures = {}
-    for env_id in BENCH_IDS:
+    for env_id in args.ids.split(","):
         for name, v in measure(env_id, n).items():
             key = f"{name} ({env_id})"
             figures[key] = v

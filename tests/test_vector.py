@@ -118,3 +118,42 @@ def test_sb3_vec_env_matches_the_gymnasium_face_and_trains():
     model.learn(32)
     assert model.num_timesteps >= 32
     s.close()
+
+
+def _same_infos(a: dict, b: dict) -> None:
+    assert list(a) == list(b)
+    for k in a:
+        if isinstance(a[k], dict):
+            _same_infos(a[k], b[k])
+            continue
+        assert a[k].dtype == b[k].dtype and a[k].shape == b[k].shape, k
+        for x, y in zip(a[k], b[k], strict=True):
+            assert np.array_equal(x, y) if isinstance(x, np.ndarray) else (x == y or x is y), (k, x, y)
+
+
+def test_batched_infos_are_gymnasiums_add_info():
+    """The one-pass info batching gives what Gymnasium's ``_add_info`` gives, env by env: keys,
+    their order, dtypes, masks (nested dicts and ``final_obs`` included), and on real steps."""
+    from gymnasium.vector import VectorEnv
+
+    venv = CraneVectorEnv("CraneRecover-v1", num_envs=3, n_threads=2)
+
+    def reference(items):
+        d: dict = {}
+        for i, info in items:
+            d = VectorEnv._add_info(venv, d, info, i)
+        return d
+
+    items = [
+        (2, {"a": 1, "d": {"x": 1.0}, "final_obs": np.ones(2)}),
+        (0, {"a": 2, "b": np.float32(3), "s": "x"}),
+        (1, {"b": np.float32(1.0), "arr": np.arange(3), "d": {"y": True}}),
+    ]
+    _same_infos(venv._batch_infos(items), reference(items))
+    envs = [gym.make("CraneRecover-v1").unwrapped for _ in range(3)]
+    steps = []
+    for i, e in enumerate(envs):
+        e.reset(seed=i)
+        steps.append((i, e.step(np.zeros(5, np.float32))[4]))
+    _same_infos(venv._batch_infos(steps[::-1]), reference(steps[::-1]))
+    venv.close()

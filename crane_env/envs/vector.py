@@ -64,7 +64,8 @@ class _BatchCore:
         self.n_threads = min(n, default_threads() if n_threads is None else int(n_threads))
         if self.n_threads < 1:
             raise ValueError(f"n_threads must be >= 1, got {n_threads!r}")
-        self._pool = ThreadPoolExecutor(self.n_threads) if self.n_threads > 1 else None
+        # the calling thread runs the first chunk itself, the pool the others (one hand-off fewer)
+        self._pool = ThreadPoolExecutor(self.n_threads - 1) if self.n_threads > 1 else None
         # contiguous chunks of envs, one per thread
         bounds = np.linspace(0, n, self.n_threads + 1).round().astype(int)
         self._chunks = [list(range(bounds[k], bounds[k + 1])) for k in range(self.n_threads)]
@@ -94,7 +95,9 @@ class _BatchCore:
             self._physics(idx, run)
         else:
             wanted = set(idx)
-            futures = [self._pool.submit(self._physics, [i for i in c if i in wanted], run) for c in self._chunks]
+            chunks = [[i for i in c if i in wanted] for c in self._chunks]
+            futures = [self._pool.submit(self._physics, c, run) for c in chunks[1:] if c]
+            self._physics(chunks[0], run)
             for f in futures:
                 f.result()
         out = []
@@ -164,19 +167,19 @@ class CraneVectorEnv(VectorEnv):
         return self._core.n_threads
 
     def reset(self, *, seed=None, options: dict | None = None):
-        infos: dict = {}
+        items = []
         for i, s in enumerate(_seeds(seed, self.num_envs)):
             obs, info = self._core.reset_one(i, s, options)
             self._obs[i] = obs
-            infos = self._add_info(infos, info, i)
+            items.append((i, info))
         self._autoreset[:] = False
-        return self._obs.copy(), infos
+        return self._obs.copy(), self._batch_infos(items)
 
     def step(self, actions):
         actions = np.asarray(actions)
         if actions.shape[0] != self.num_envs:
             raise ValueError(f"actions must have {self.num_envs} rows, got {actions.shape}")
-        infos: dict = {}
+        items = []
         stepping = [i for i in range(self.num_envs) if not self._autoreset[i]]
         results = self._core.step_envs(stepping, actions[stepping]) if stepping else []
         for i in range(self.num_envs):
@@ -185,15 +188,44 @@ class CraneVectorEnv(VectorEnv):
                 self._obs[i] = obs
                 self._rewards[i] = 0.0
                 self._term[i] = self._trunc[i] = False
-                infos = self._add_info(infos, info, i)
+                items.append((i, info))
         for i, (obs, r, term, trunc, info) in zip(stepping, results, strict=True):
             self._obs[i] = obs
             self._rewards[i] = r
             self._term[i] = term
             self._trunc[i] = trunc
-            infos = self._add_info(infos, info, i)
+            items.append((i, info))
         self._autoreset = self._term | self._trunc
+        infos = self._batch_infos(items)
         return self._obs.copy(), self._rewards.copy(), self._term.copy(), self._trunc.copy(), infos
+
+    def _batch_infos(self, items: list[tuple[int, dict]]) -> dict:
+        """The infos of ``items`` ((env index, info) in the order Gymnasium's ``_add_info``
+        would be called), batched exactly as it batches them (same keys, order, dtypes and
+        ``_key`` masks) but in one pass: ``_add_info`` allocates two arrays per key and env."""
+        n = self.num_envs
+        out: dict = {}
+        for i, info in items:
+            for key, value in info.items():
+                if key == "final_obs" or isinstance(value, dict):
+                    out = self._add_info(out, {key: value}, i)
+                    continue
+                arr = out.get(key)
+                if arr is None:
+                    t = type(value)
+                    if t in (int, float, bool) or issubclass(t, np.number):
+                        arr = np.zeros(n, dtype=t)
+                    elif isinstance(value, np.ndarray):
+                        arr = np.zeros((n, *value.shape), dtype=value.dtype)
+                    else:
+                        arr = np.full(n, fill_value=None, dtype=object)
+                    out[key] = arr
+                    mask = out[f"_{key}"] = np.zeros(n, dtype=np.bool_)
+                else:
+                    mask = out[f"_{key}"]
+                arr[i] = value
+                mask[i] = True
+        return out
 
     def call(self, name: str, *args, **kwargs) -> tuple:
         out = []
