@@ -11,7 +11,8 @@ Run from the repository root::
     python benchmarks/bench_throughput.py --json out/throughput.json
 
 Every figure is measured in this process, one after the other, on the same machine, and
-printed as ``name: value``; ratios are against ``one env`` of the same run. Nothing is pinned:
+printed as ``name: value``; each vector env's ratio is against one env doing the same work
+(the same action streams from the same seeds, hence the same trajectories) in the same run. Nothing is pinned:
 the batched env and SubprocVecEnv may use every core this process may use (``os.sched_getaffinity``).
 
 Action sequences (the ``breakdown`` lines, CraneRecover-v0, one env): ``random`` (uniform in
@@ -85,37 +86,72 @@ def one_env(n_steps: int, seed: int = 0) -> float:
     return n_steps / (time.perf_counter() - t0)
 
 
-def _time_vec(venv, n_steps: int, num_envs: int, dim: int, seed: int, reset) -> float:
-    """Steps per second (all envs together) of ``num_envs`` envs under random actions."""
-    rng = np.random.default_rng(seed)
-    steps = max(1, n_steps // num_envs)
-    acts = np.stack([_actions("random", steps, dim, rng) for _ in range(num_envs)], axis=1)
+def _streams(num_envs: int, steps: int, dim: int, seed: int) -> np.ndarray:
+    """(steps, num_envs, dim) random actions: stream i from its own generator (seed + i)."""
+    return np.stack([_actions("random", steps, dim, np.random.default_rng(seed + i)) for i in range(num_envs)], axis=1)
+
+
+def same_work(acts: np.ndarray, autoreset: str, seed: int = 0) -> float:
+    """Steps per second of ONE env doing exactly the work of a vector env on ``acts``
+    (steps, num_envs, dim): stream i from ``reset(seed=seed + i)``, one after the other, resets
+    as the vector env does them (``"next"``: Gymnasium's next-step autoreset, the row after the
+    end is the reset; ``"same"``: SB3's, reset within the step), every row counted as the
+    vector env counts it. The sub-envs are bit-identical to this env, so the trajectories, and
+    the physics done, are the same: the ratio of the two is the vector env's gain alone."""
+    import gymnasium as gym
+
+    env = gym.make(ENV_ID)
+    env.reset(seed=seed)
+    env.step(acts[0, 0])
+    wall = 0.0
+    for i in range(acts.shape[1]):
+        env.reset(seed=seed + i)  # the vector envs' first resets are outside their timing too
+        t0 = time.perf_counter()
+        pending = False
+        for a in acts[:, i]:
+            if pending:
+                env.reset()
+                pending = False
+                continue
+            _, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                if autoreset == "next":
+                    pending = True
+                else:
+                    env.reset()
+        wall += time.perf_counter() - t0
+    return acts.shape[0] * acts.shape[1] / wall
+
+
+def _time_vec(venv, acts: np.ndarray, reset) -> float:
+    """Steps per second (all envs together) of a vector env on ``acts`` (steps, envs, dim)."""
     reset()
-    venv.step(acts[0])
     t0 = time.perf_counter()
     for a in acts:
         venv.step(a)
     wall = time.perf_counter() - t0
     venv.close()
-    return steps * num_envs / wall
+    return acts.shape[0] * acts.shape[1] / wall
 
 
-def batched(n_steps: int, num_envs: int, threads: int, seed: int = 0) -> float:
+def batched(acts: np.ndarray, threads: int, seed: int = 0) -> float:
     """Env steps per second (all envs together) of the batched Gymnasium vector env."""
     from crane_env.envs.vector import CraneVectorEnv
 
-    venv = CraneVectorEnv(ENV_ID, num_envs=num_envs, n_threads=threads)
-    dim = venv.single_action_space.shape[0]
-    return _time_vec(venv, n_steps, num_envs, dim, seed, lambda: venv.reset(seed=seed))
+    venv = CraneVectorEnv(ENV_ID, num_envs=acts.shape[1], n_threads=threads)
+    return _time_vec(venv, acts, lambda: venv.reset(seed=seed))
 
 
-def subproc(n_steps: int, num_envs: int, seed: int = 0) -> float:
+def subproc(acts: np.ndarray, seed: int = 0) -> float:
     """Env steps per second of SB3's SubprocVecEnv (one process per env, forkserver)."""
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    venv = make_vec_env(f"crane_env:{ENV_ID}", n_envs=num_envs, seed=seed, vec_env_cls=SubprocVecEnv)
-    return _time_vec(venv, n_steps, num_envs, venv.action_space.shape[0], seed, venv.reset)
+    venv = make_vec_env(f"crane_env:{ENV_ID}", n_envs=acts.shape[1], seed=seed, vec_env_cls=SubprocVecEnv)
+    venv.reset()
+    venv.step(acts[0])  # the workers' first step (compiled code loaded) before the timing
+    venv.seed(seed)
+    return _time_vec(venv, acts, venv.reset)
 
 
 def hopper(n_steps: int, seed: int = 0) -> float | None:
@@ -226,16 +262,15 @@ def main(argv=None) -> int:
     put("usable cores", cores)
     base = one_env(n)
     put("one env (steps/s)", base)
-    for threads in (1, 2):
-        v = batched(n, 2, threads)
-        put(f"batched, 2 envs, {threads} thread(s) (steps/s)", v)
-        put(f"batched, 2 envs, {threads} thread(s) / one env", v / base)
-    v = batched(n, 8, 2)
-    put("batched, 8 envs, 2 threads (steps/s)", v)
-    put("batched, 8 envs, 2 threads / one env", v / base)
-    v = subproc(n, 2)
-    put("SubprocVecEnv, 2 envs (steps/s)", v)
-    put("SubprocVecEnv, 2 envs / one env", v / base)
+    # each vector figure against one env doing the same work (same trajectories): the ratio
+    configs = [(2, 1, "batched"), (2, 2, "batched"), (8, 2, "batched"), (2, None, "subproc")]
+    for k, threads, kind in configs:
+        acts = _streams(k, max(1, n // k), 5 if "Recover" in ENV_ID else 4, 0)
+        ref = same_work(acts, "next" if kind == "batched" else "same")
+        v = batched(acts, threads) if kind == "batched" else subproc(acts)
+        name = f"batched, {k} envs, {threads} thread(s)" if kind == "batched" else f"SubprocVecEnv, {k} envs"
+        put(f"{name} (steps/s)", v)
+        put(f"{name} / one env, same work", v / ref)
     h = hopper(n)
     if h is None:
         print("Hopper-v5: mujoco not installed (pip install -e '.[bench]')")

@@ -280,6 +280,38 @@ def test_bench_env_runs_and_prints_its_figures():
         assert re.search(rf"^env steps per second \({env_id}\): [0-9.]+$", r.stdout, re.M)
 
 
+@pytest.mark.slow
+def test_throughput_and_scaling_benchmarks_run_and_print_their_figures():
+    """bench_throughput (vector envs against one env doing the same work) and bench_scaling (the
+    SubprocVecEnv diagnosis) run in their smoke-test mode and print every figure they name."""
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+
+    def run(script, *extra):
+        r = subprocess.run(
+            [sys.executable, str(root / "benchmarks" / script), "--quick", *extra],
+            capture_output=True,
+            text=True,
+            timeout=900,
+            cwd=root,
+        )
+        assert r.returncode == 0, r.stderr[-3000:]
+        return r.stdout
+
+    out = run("bench_throughput.py", "--no-ppo")
+    for name in ("batched, 2 envs, 2 thread(s)", "batched, 8 envs, 2 thread(s)", "SubprocVecEnv, 2 envs"):
+        assert re.search(rf"^{re.escape(name)} / one env, same work: [0-9.]+$", out, re.M), out
+    assert re.search(r"^breakdown held: restarts per control step: [0-9.]+$", out, re.M), out
+    out = run("bench_scaling.py")
+    for name in ("two free processes", "SubprocVecEnv, 1 env", "SubprocVecEnv, 2 envs", "batched, 2 envs, 2 threads"):
+        assert re.search(rf"^{re.escape(name)} / one env: [0-9.]+$", out, re.M), out
+    assert re.search(r"^ipc overhead \(us/step\): -?[0-9.]+$", out, re.M), out
+
+
 def _lift_path_limit(probe, sc, compliant=True):
     """The smallest static tipping payload over a Lift scenario's path: the start and the target
     pose, each at the slew angles the task checks (LiftTask.PATH_POINTS)."""

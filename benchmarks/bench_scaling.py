@@ -1,0 +1,143 @@
+"""Why two SubprocVecEnv workers do not give two envs' speed: the same random-action stepping
+of CraneRecover-v0 measured five ways in one run, so that IPC, synchronisation and the
+machine's own scaling separate.
+
+Run from the repository root::
+
+    python benchmarks/bench_scaling.py            # about a minute
+    python benchmarks/bench_scaling.py --quick    # smoke test
+
+- ``one env``: one env in this process (the reference, 1.00);
+- ``two free processes``: two processes stepping one env each, no communication, started
+  together; their summed steps/s against one env is what these cores give to this workload
+  (the physics' own scaling: cache, memory and the host's neighbours);
+- ``SubprocVecEnv, 1 env``: SB3's worker over a pipe, one env: the cost of the IPC alone;
+- ``SubprocVecEnv, 2 envs``: what training uses with --vec-env subproc;
+- ``batched, 2 envs, 2 threads``: the batched env (one process, the physics on threads).
+
+Ratios are against ``one env`` of the same run; ``ipc overhead (us/step)`` is the per-step
+difference between the 1-env SubprocVecEnv and the env in process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+ENV_ID = "CraneRecover-v0"
+
+
+def _acts(n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(-1, 1, (n, 5)).astype(np.float32)
+    a[:, 4] = -1.0  # keep the payload
+    return a
+
+
+def _one(n: int, seed: int = 0) -> float:
+    import gymnasium as gym
+
+    import crane_env  # noqa: F401
+
+    env = gym.make(ENV_ID)
+    acts = _acts(n, seed)
+    env.reset(seed=seed)
+    env.step(acts[0])
+    t0 = time.perf_counter()
+    for a in acts:
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
+    return n / (time.perf_counter() - t0)
+
+
+def _worker(n: int, seed: int, start, out) -> None:
+    import warnings
+
+    warnings.filterwarnings("ignore")
+    _one(20, seed)  # warm
+    start.wait()
+    out.put(_one(n, seed))
+
+
+def free_processes(n: int, k: int = 2) -> float:
+    ctx = mp.get_context("spawn")
+    start, out = ctx.Barrier(k), ctx.Queue()
+    ps = [ctx.Process(target=_worker, args=(n, i, start, out)) for i in range(k)]
+    for p in ps:
+        p.start()
+    rates = [out.get() for _ in ps]
+    for p in ps:
+        p.join()
+    return float(sum(rates))
+
+
+def subproc(n: int, k: int) -> float:
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    venv = make_vec_env(f"crane_env:{ENV_ID}", n_envs=k, seed=0, vec_env_cls=SubprocVecEnv)
+    steps = max(1, n // k)
+    acts = np.stack([_acts(steps, i) for i in range(k)], axis=1)
+    venv.reset()
+    venv.step(acts[0])
+    t0 = time.perf_counter()
+    for a in acts:
+        venv.step(a)
+    wall = time.perf_counter() - t0
+    venv.close()
+    return steps * k / wall
+
+
+def batched(n: int, k: int, threads: int) -> float:
+    from crane_env.envs.vector import CraneVectorEnv
+
+    venv = CraneVectorEnv(ENV_ID, num_envs=k, n_threads=threads)
+    steps = max(1, n // k)
+    acts = np.stack([_acts(steps, i) for i in range(k)], axis=1)
+    venv.reset(seed=0)
+    venv.step(acts[0])
+    t0 = time.perf_counter()
+    for a in acts:
+        venv.step(a)
+    wall = time.perf_counter() - t0
+    venv.close()
+    return steps * k / wall
+
+
+def main(argv=None) -> int:
+    import warnings
+
+    warnings.filterwarnings("ignore")
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="few steps (smoke test)")
+    ap.add_argument("--steps", type=int, default=None, help="env steps per figure")
+    args = ap.parse_args(argv)
+    n = args.steps or (60 if args.quick else 3000)
+    base = _one(n)
+    rows = [
+        ("one env", base),
+        ("two free processes", free_processes(n)),
+        ("SubprocVecEnv, 1 env", subproc(n, 1)),
+        ("SubprocVecEnv, 2 envs", subproc(n, 2)),
+        ("batched, 2 envs, 2 threads", batched(n, 2, 2)),
+    ]
+    for name, v in rows:
+        print(f"{name} (steps/s): {v:.1f}")
+        print(f"{name} / one env: {v / base:.2f}")
+    ipc = 1e6 / rows[2][1] - 1e6 / base
+    print(f"ipc overhead (us/step): {ipc:.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
