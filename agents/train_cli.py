@@ -322,6 +322,14 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="pass the residual sum through the load-chart limiter (the limiter acts on the learned part too)",
     )
+    p.add_argument(
+        "--demos",
+        default=None,
+        metavar="NPZ|FOLDER",
+        help="warm start (PPO/A2C): behaviour-clone the policy on the oracle's saves first (agents.demonstrations: "
+        "an .npz of pairs or a folder of oracle records); the cloned policy is saved as bc_model.zip",
+    )
+    p.add_argument("--bc-epochs", type=int, default=30, help="epochs of behaviour cloning on --demos")
     p.add_argument("--out", default="runs", help="parent folder of the run folder")
     p.add_argument("--resume", default=None, help="model .zip to continue training (its statistics too)")
     p.add_argument("--eval-freq", type=int, default=10_000, help="env steps between evaluations (0: none)")

@@ -283,6 +283,7 @@ def prepare(args: argparse.Namespace) -> dict[str, Any]:
         raise ValueError(f"--device {args.device!r}: CUDA is not available here")
     if args.resume is not None and not os.path.isfile(args.resume):
         raise ValueError(f"--resume: no model at {args.resume!r}")
+    demos = _check_demos(args, algo, env_id, residual)
     _check_writable(args.out, "--out")
     # the env with its kwargs, and the algorithm on its spaces: what the run will build
     probe = check_env_kwargs(env_id, env_kwargs)
@@ -310,8 +311,58 @@ def prepare(args: argparse.Namespace) -> dict[str, Any]:
         "residual": residual,
         "env_kwargs": env_kwargs,
         "notes": notes,
+        "demos": demos,
         **flags,
     }
+
+
+def _check_demos(args: argparse.Namespace, algo: str, env_id: str, residual) -> Any:
+    """``--demos``: the demonstration pairs (agents.demonstrations), checked against the run."""
+    path = getattr(args, "demos", None)
+    if path is None:
+        return None
+    from agents.demonstrations import Demonstrations, collect, load_records
+
+    if algo not in ("ppo", "a2c"):
+        raise ValueError(f"--demos: behaviour cloning needs an on-policy Gaussian policy (ppo), not {algo}")
+    if args.resume is not None or residual is not None:
+        raise ValueError("--demos: not with --resume or --residual (the cloned actions are the env's own)")
+    if getattr(args, "bc_epochs", 0) < 0:
+        raise ValueError(f"--bc-epochs must be >= 0, got {args.bc_epochs}")
+    if os.path.isfile(path) and path.endswith(".npz"):
+        demos = Demonstrations.load(path)
+    elif os.path.isdir(path):
+        demos = collect(load_records(path))
+    else:
+        raise ValueError(f"--demos: {path!r} is neither an .npz of pairs nor a folder of oracle records")
+    if demos.env_id != env_id:
+        raise ValueError(f"--demos: the demonstrations are of {demos.env_id}, the run of {env_id}")
+    return demos
+
+
+def _warm_start(model, demos, args: argparse.Namespace, run: str) -> None:
+    """Behaviour cloning on the demonstrations before PPO (``--demos``): the cloned policy and
+    its statistics are saved as ``bc_model.zip`` / ``bc_model_vecnormalize.pkl``, the losses in
+    ``bc.json``."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.demonstrations import behaviour_clone
+
+    t = time.time()
+    report = behaviour_clone(model, demos, epochs=args.bc_epochs, seed=args.seed)
+    report["wall_time_s"] = round(time.time() - t, 2)
+    report["seeds"] = [int(demos.seeds.min()), int(demos.seeds.max())]
+    _say(
+        f"behaviour cloning: {report['pairs']} pairs of {report['scenarios']} scenarios, {args.bc_epochs} epochs, "
+        f"loss {report['loss']['train'][0]:.3f} -> {report['loss']['train'][-1]:.3f} "
+        f"(held-out {report['loss']['held_out'][-1]:.3f}), {report['wall_time_s']:.0f} s"
+    )
+    model.save(os.path.join(run, "bc_model.zip"))
+    vn = model.get_vec_normalize_env()
+    if isinstance(vn, VecNormalize):
+        vn.save(os.path.join(run, "bc_model_vecnormalize.pkl"))
+    with open(os.path.join(run, "bc.json"), "w") as f:
+        json.dump(report, f, indent=2)
 
 
 def _dry_run(algo: str, hp: dict, spaces, n_envs: int, args) -> None:
@@ -416,6 +467,8 @@ def _train(args: argparse.Namespace, plan: dict, state: dict) -> dict[str, Any]:
             model = getattr(sb3, algo.upper()).load(args.resume, env=env, device=args.device)
         else:
             model = make_algo(algo, env, hp, args.seed, None, args.device)
+            if plan.get("demos") is not None:
+                _warm_start(model, plan["demos"], args, run)
         formats = ["csv", "tensorboard"] + (["stdout"] if args.verbose else [])
         model.set_logger(
             Logger(
