@@ -178,6 +178,23 @@ def test_difficulties_order_the_load_and_the_failure_depth():
         gym.make("CraneRecover-v0", difficulty="hard")  # v0 has one set of ranges
 
 
+def test_hard_recover_draws_loads_nearer_the_limit():
+    """The payload is capped at max_payload (6 t): over the standard poses the cap binds in about
+    half the draws, so hard's poses are the longer radii where its higher fraction shows."""
+    share, capped = {}, {}
+    for d in ("standard", "hard"):
+        env = gym.make("CraneRecover-v1", difficulty=d).unwrapped
+        fr, cap = [], 0
+        for seed in range(30000, 30030):
+            env.reset(seed=seed)
+            sc = env.scenario
+            cap += sc.payload >= env.ranges.max_payload - 1e-9
+            fr.append(sc.payload / env.sim.static_payload_limit(sc.swing, sc.elevation, sc.telescope, sc.rope))
+        share[d], capped[d] = float(np.mean(fr)), cap
+    assert capped["hard"] <= 0.5 * capped["standard"], capped
+    assert share["hard"] > share["standard"] + 0.05, share
+
+
 @pytest.mark.parametrize(
     "env_id, ranges",
     [

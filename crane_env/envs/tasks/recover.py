@@ -29,12 +29,22 @@ class RecoverTask(Task):
     @classmethod
     def v1_ranges(cls, difficulty: str) -> ScenarioRanges:
         """v1: steel pads (``PAD_FRICTION``); "standard" is v0's draw, "easy" a lighter load on
-        shallower failures, "hard" a load nearer the limit on deeper ones, moving more often."""
+        shallower failures, "hard" a load nearer the limit on deeper ones, moving more often, at
+        the longer radii (boom at most 55 deg up, telescope from 12 m) where the payload that
+        fraction asks for stays under ``max_payload`` (6 t): over the standard poses the cap
+        binds in about half the draws (44 of seeds 30000-30099), so a higher fraction alone
+        changed nothing there; over these poses in 6 of 60."""
         base = dict(failure_probability=1.0, failure_time=(1.0, 8.0), pad_friction=PAD_FRICTION)
         per = {
             "easy": dict(load_fraction=(0.6, 0.85), failure_depth=(0.2, 0.6)),
             "standard": dict(load_fraction=(0.75, 0.97), failure_depth=(0.3, 1.0)),
-            "hard": dict(load_fraction=(0.85, 1.0), failure_depth=(0.5, 1.0), moving_probability=0.9),
+            "hard": dict(
+                load_fraction=(0.85, 1.0),
+                failure_depth=(0.5, 1.0),
+                moving_probability=0.9,
+                elevation_deg=(25.0, 55.0),
+                telescope=(12.0, 16.0),
+            ),
         }[difficulty]
         return ScenarioRanges(**base, **per)
 
