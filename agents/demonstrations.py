@@ -40,9 +40,11 @@ class Demonstrations:
     """Pairs of the oracle's saves: ``obs`` (n, obs_dim) float32 as the env returned them,
     ``actions`` (n, act_dim) float32 in the action space's bounds, ``episode`` (n,) the index of
     the scenario each row belongs to, ``seeds`` the scenario seeds and ``classes`` the oracle's
-    outcome class of each (``agents.oracle.SAVED_KEPT`` / ``SAVED_RELEASED``)."""
+    outcome class of each (``agents.oracle.SAVED_KEPT`` / ``SAVED_RELEASED``); ``env_id`` and
+    ``env_kwargs`` the env they were played on."""
 
     env_id: str
+    env_kwargs: dict
     obs: np.ndarray
     actions: np.ndarray
     episode: np.ndarray
@@ -60,6 +62,7 @@ class Demonstrations:
         np.savez_compressed(
             path,
             env_id=np.array(self.env_id),
+            env_kwargs=np.array(json.dumps(self.env_kwargs, sort_keys=True)),
             obs=self.obs,
             actions=self.actions,
             episode=self.episode,
@@ -72,6 +75,7 @@ class Demonstrations:
         with np.load(path) as z:
             return cls(
                 env_id=str(z["env_id"]),
+                env_kwargs=json.loads(str(z["env_kwargs"])),
                 obs=z["obs"],
                 actions=z["actions"],
                 episode=z["episode"],
@@ -82,16 +86,31 @@ class Demonstrations:
 
 def load_records(folder: str) -> list[dict]:
     """The oracle's per-scenario records under ``folder`` (an oracle cache folder, or a parent
-    of such folders: every ``seed_*.json`` below it), in seed order, one per seed."""
+    of one: every ``seed_*.json`` below it), in seed order, each with the env kwargs of its
+    cache key (``key.json``: the oracle's records do not repeat them). Records of different keys
+    (env, env kwargs, oracle settings, code) are refused: name the one folder to use."""
     if not os.path.isdir(folder):
         raise ValueError(f"demonstrations: {folder!r} is not a folder of oracle records")
     by_seed: dict[int, dict] = {}
+    keys: dict[str, str] = {}
     for p in sorted(glob.glob(os.path.join(folder, "**", "seed_*.json"), recursive=True)):
+        key_file = os.path.join(os.path.dirname(p), "key.json")
+        if not os.path.isfile(key_file):
+            raise ValueError(f"demonstrations: {p} has no key.json beside it (not an oracle cache folder)")
+        with open(key_file) as f:
+            key = json.load(f)
+        keys[json.dumps(key, sort_keys=True)] = os.path.dirname(p)
         with open(p) as f:
             rec = json.load(f)
+        rec["env_kwargs"] = key.get("env_kwargs") or {}
         by_seed[int(rec["seed"])] = rec
     if not by_seed:
         raise ValueError(f"demonstrations: no oracle records (seed_*.json) under {folder!r}")
+    if len(keys) > 1:
+        raise ValueError(
+            f"demonstrations: {folder!r} holds records of {len(keys)} oracle runs with different keys "
+            f"(env kwargs, settings or code): name one of {sorted(keys.values())}"
+        )
     return [by_seed[s] for s in sorted(by_seed)]
 
 
@@ -102,7 +121,9 @@ def collect(records: list[dict], env_kwargs: dict | None = None, saved_only: boo
     import gymnasium as gym
 
     import crane_env  # noqa: F401  (registers the ids)
-    from agents.oracle import SAVED_RELEASED
+    from agents.oracle import CLASS_NAMES, SAVED_RELEASED
+
+    CLASS_IDS = {name: k for k, name in CLASS_NAMES.items()}
 
     if not records:
         raise ValueError("demonstrations: no records")
@@ -111,12 +132,14 @@ def collect(records: list[dict], env_kwargs: dict | None = None, saved_only: boo
         raise ValueError(f"demonstrations: records of several envs {sorted(env_ids)}")
     env_id = env_ids.pop()
     if env_kwargs is None:
-        env_kwargs = records[0].get("env_kwargs") or {}
+        kws = {json.dumps(r.get("env_kwargs") or {}, sort_keys=True) for r in records}
+        if len(kws) != 1:
+            raise ValueError("demonstrations: records played with different env kwargs")
+        env_kwargs = json.loads(kws.pop())
     env = gym.make(env_id, **env_kwargs)  # with its TimeLimit, as the oracle played it
     obs_rows, act_rows, ep_rows, seeds, classes = [], [], [], [], []
     try:
         for rec in records:
-            klass = int(rec["class_id"]) if "class_id" in rec else None
             saved = bool(rec["saved"])
             if saved_only and not saved:
                 continue
@@ -137,7 +160,7 @@ def collect(records: list[dict], env_kwargs: dict | None = None, saved_only: boo
             if bool(info["overturned"]) == saved:
                 raise ValueError(f"demonstrations: seed {rec['seed']} does not replay to the oracle's outcome")
             seeds.append(int(rec["seed"]))
-            classes.append(klass if klass is not None else SAVED_RELEASED + int(bool(rec["saved_with_load"])))
+            classes.append(CLASS_IDS.get(rec.get("class", ""), SAVED_RELEASED + int(bool(rec["saved_with_load"]))))
     finally:
         env.close()
     if not obs_rows:
@@ -145,6 +168,7 @@ def collect(records: list[dict], env_kwargs: dict | None = None, saved_only: boo
     low, high = env.action_space.low, env.action_space.high
     return Demonstrations(
         env_id=env_id,
+        env_kwargs=dict(env_kwargs),
         obs=np.asarray(obs_rows, dtype=np.float32),
         actions=np.clip(np.asarray(act_rows, dtype=np.float32), low, high),
         episode=np.asarray(ep_rows, dtype=np.int64),
@@ -170,6 +194,7 @@ def behaviour_clone(
     ``holdout`` of the scenarios (whole episodes) is kept out of the fit to report the
     generalisation error. Returns the losses per epoch (train and held-out)."""
     import torch
+    from stable_baselines3.common.policies import BasePolicy
     from stable_baselines3.common.vec_env import VecNormalize
 
     if epochs < 0 or batch_size < 1 or not 0.0 <= holdout < 1.0:
@@ -189,7 +214,7 @@ def behaviour_clone(
         obs = vn.normalize_obs(obs)
     rng = np.random.default_rng(seed)
     n_ep = int(demos.episode.max()) + 1
-    held = rng.permutation(n_ep)[: int(round(holdout * n_ep))]
+    held = rng.permutation(n_ep)[: min(int(round(holdout * n_ep)), n_ep - 1)]
     is_held = np.isin(demos.episode, held)
     policy = model.policy
     device = policy.device
@@ -197,14 +222,13 @@ def behaviour_clone(
     y = torch.as_tensor(demos.actions, dtype=torch.float32, device=device)
     train_idx = np.flatnonzero(~is_held)
     held_idx = np.flatnonzero(is_held)
-    params = list(policy.mlp_extractor.policy_net.parameters()) + list(policy.action_net.parameters())
-    if policy.share_features_extractor:
-        params += list(policy.features_extractor.parameters())
+    params = list(policy.pi_features_extractor.parameters())
+    params += list(policy.mlp_extractor.policy_net.parameters()) + list(policy.action_net.parameters())
     opt = torch.optim.Adam(params, lr=learning_rate)
     torch.manual_seed(seed)
 
-    def mean_action(rows):
-        features = policy.extract_features(x[rows], policy.pi_features_extractor)
+    def mean_action(rows):  # as ActorCriticPolicy.get_distribution computes the Gaussian's mean
+        features = BasePolicy.extract_features(policy, x[rows], policy.pi_features_extractor)
         latent_pi = policy.mlp_extractor.forward_actor(features)
         return policy.action_net(latent_pi)
 

@@ -175,6 +175,8 @@ def prepare_rllib(args) -> dict[str, Any]:
         raise ValueError("--engine rllib trains PPO only (--algo ppo)")
     if getattr(args, "residual", None):
         raise ValueError("--engine rllib does not train residual operators (use the SB3 engine)")
+    if getattr(args, "demos", None) is not None:
+        raise ValueError("--engine rllib does not warm-start from --demos (use the SB3 engine)")
     if args.resume is not None:
         raise ValueError("--engine rllib has no --resume yet: restore a checkpoint/ with Algorithm.from_checkpoint")
     runners = int(getattr(args, "env_runners", 2))

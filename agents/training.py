@@ -283,7 +283,6 @@ def prepare(args: argparse.Namespace) -> dict[str, Any]:
         raise ValueError(f"--device {args.device!r}: CUDA is not available here")
     if args.resume is not None and not os.path.isfile(args.resume):
         raise ValueError(f"--resume: no model at {args.resume!r}")
-    demos = _check_demos(args, algo, env_id, residual)
     _check_writable(args.out, "--out")
     # the env with its kwargs, and the algorithm on its spaces: what the run will build
     probe = check_env_kwargs(env_id, env_kwargs)
@@ -294,6 +293,12 @@ def prepare(args: argparse.Namespace) -> dict[str, Any]:
         spaces = (spaces_env.observation_space, spaces_env.action_space)
     finally:
         probe.close()
+    demos = _check_demos(args, algo, env_id, residual, env_kwargs)
+    if demos is not None and (demos.obs.shape[1:] != spaces[0].shape or demos.actions.shape[1:] != spaces[1].shape):
+        raise ValueError(
+            f"--demos: pairs of shape {demos.obs.shape[1:]} / {demos.actions.shape[1:]} do not fit the env's "
+            f"spaces {spaces[0].shape} / {spaces[1].shape}"
+        )
     if algo in ("sac", "td3") and args.resume is None:
         starts = int(hp.get("learning_starts", 100))
         if timesteps <= starts:
@@ -316,15 +321,15 @@ def prepare(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
-def _check_demos(args: argparse.Namespace, algo: str, env_id: str, residual) -> Any:
+def _check_demos(args: argparse.Namespace, algo: str, env_id: str, residual, env_kwargs: dict) -> Any:
     """``--demos``: the demonstration pairs (agents.demonstrations), checked against the run."""
     path = getattr(args, "demos", None)
     if path is None:
         return None
     from agents.demonstrations import Demonstrations, collect, load_records
 
-    if algo not in ("ppo", "a2c"):
-        raise ValueError(f"--demos: behaviour cloning needs an on-policy Gaussian policy (ppo), not {algo}")
+    if algo != "ppo":
+        raise ValueError(f"--demos: behaviour cloning warm-starts PPO (a Gaussian policy), not {algo}")
     if args.resume is not None or residual is not None:
         raise ValueError("--demos: not with --resume or --residual (the cloned actions are the env's own)")
     if getattr(args, "bc_epochs", 0) < 0:
@@ -337,6 +342,10 @@ def _check_demos(args: argparse.Namespace, algo: str, env_id: str, residual) -> 
         raise ValueError(f"--demos: {path!r} is neither an .npz of pairs nor a folder of oracle records")
     if demos.env_id != env_id:
         raise ValueError(f"--demos: the demonstrations are of {demos.env_id}, the run of {env_id}")
+    if demos.env_kwargs != env_kwargs:
+        raise ValueError(
+            f"--demos: the demonstrations were played with env kwargs {demos.env_kwargs}, the run has {env_kwargs}"
+        )
     return demos
 
 

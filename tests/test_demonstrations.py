@@ -48,7 +48,7 @@ def test_save_and_load_round_trip(demos, tmp_path):
     p = str(tmp_path / "d.npz")
     demos.save(p)
     back = Demonstrations.load(p)
-    assert back.env_id == ENV
+    assert back.env_id == ENV and back.env_kwargs == demos.env_kwargs == {}
     for name in ("obs", "actions", "episode", "seeds", "classes"):
         np.testing.assert_array_equal(getattr(back, name), getattr(demos, name))
 
@@ -72,13 +72,31 @@ def test_cloning_fits_the_demonstrations(demos):
     venv.close()
 
 
+def test_records_keep_their_env_kwargs_and_mixed_runs_are_refused(folder, tmp_path):
+    """The records' env kwargs come from their cache key (a hard-difficulty run replays on hard),
+    and a parent folder holding two oracle runs of different keys is refused."""
+    hard = str(tmp_path / "hard")
+    run_oracle(ENV, SEEDS[:1], env_kwargs={"difficulty": "hard"}, settings=TINY, cache_dir=hard)
+    recs = load_records(hard)
+    assert recs[0]["env_kwargs"] == {"difficulty": "hard"}
+    if recs[0]["saved"]:
+        assert collect(recs).env_kwargs == {"difficulty": "hard"}
+    import shutil
+
+    both = tmp_path / "both"
+    shutil.copytree(folder, both / "standard")
+    shutil.copytree(hard, both / "hard")
+    with pytest.raises(ValueError, match="different keys"):
+        load_records(str(both))
+
+
 def test_bad_demonstrations_are_refused(tmp_path, demos):
     with pytest.raises(ValueError, match="not a folder"):
         load_records(str(tmp_path / "missing"))
     with pytest.raises(ValueError, match="no oracle records"):
         load_records(str(tmp_path))
     with pytest.raises(ValueError, match="same length"):
-        Demonstrations(ENV, demos.obs, demos.actions[:-1], demos.episode, demos.seeds, demos.classes)
+        Demonstrations(ENV, {}, demos.obs, demos.actions[:-1], demos.episode, demos.seeds, demos.classes)
 
 
 @pytest.mark.slow
@@ -104,3 +122,7 @@ def test_train_py_warm_starts_from_demonstrations(demos, tmp_path):
     other = build_parser().parse_args([*common, "--demos", npz, "--env", "CraneRecover-v0"])
     with pytest.raises(ValueError, match="--demos"):
         prepare(other)
+    # and with the env kwargs they were played with
+    kw = build_parser().parse_args([*common, "--demos", npz, "--env-kwargs", "difficulty:hard"])
+    with pytest.raises(ValueError, match="env kwargs"):
+        prepare(kw)

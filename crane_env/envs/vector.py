@@ -97,9 +97,11 @@ class _BatchCore:
             wanted = set(idx)
             chunks = [[i for i in c if i in wanted] for c in self._chunks]
             futures = [self._pool.submit(self._physics, c, run) for c in chunks[1:] if c]
-            self._physics(chunks[0], run)
-            for f in futures:
-                f.result()
+            try:
+                self._physics(chunks[0], run)
+            finally:  # never leave a worker stepping an env the caller goes on to use
+                for f in futures:
+                    f.result()
         out = []
         for i in idx:
             obs, r, term, trunc, info = self.envs[i]._finish_step(*pre[i])
