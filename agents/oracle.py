@@ -443,9 +443,15 @@ def replay(env_id: str, record: dict, env_kwargs: dict | None = None) -> Outcome
 
 
 # ---------------------------------------------------------------------------- cache
+#: env-layer modules outside an episode's outcome (left out of :func:`code_hash`)
+NOT_OUTCOME = ("vector.py", "render.py", "render_raster.py", "render_scene.py", "viewer.py")
+
+
 def code_hash() -> str:
     """A hash of the sources that decide an outcome: the physics, the env, the operators and
-    this module."""
+    this module. The env layer's modules that play no part in one episode's outcome (the
+    batched vector env, the renderers and the viewer: ``NOT_OUTCOME``) are left out, so that an
+    edit of them keeps the cached records (evaluate.py replays every record it uses anyway)."""
     import crane_env
 
     root = os.path.dirname(os.path.abspath(crane_env.__file__))
@@ -453,7 +459,7 @@ def code_hash() -> str:
     files = []
     for sub in ("physics", "envs"):
         for dirpath, _, names in os.walk(os.path.join(root, sub)):
-            files += [os.path.join(dirpath, n) for n in names if n.endswith(".py")]
+            files += [os.path.join(dirpath, n) for n in names if n.endswith(".py") and n not in NOT_OUTCOME]
     files += [os.path.join(root, "registration.py")]
     files += [os.path.join(here, n) for n in ("scripted.py", "policies.py", "oracle.py")]
     h = hashlib.sha256()
