@@ -262,7 +262,7 @@ def test_operators_read_the_crane_from_the_model():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("env_id", ["CraneRecover-v0", "CraneLift-v0"])
+@pytest.mark.parametrize("env_id", ["CraneRecover-v0", "CraneLift-v0", "CraneRecover-v1"])
 def test_bundled_policy_loads_and_its_evaluation_is_deterministic(env_id):
     """agents/pretrained/<env> (PPO + VecNormalize), one per env: loads through make_policy, is
     among evaluate.py's defaults, and a fixed scenario gives the same actions and return twice."""
@@ -291,3 +291,24 @@ def test_bundled_policy_loads_and_its_evaluation_is_deterministic(env_id):
         runs.append((np.array(acts), ret))
     env.close()
     assert np.array_equal(runs[0][0], runs[1][0]) and runs[0][1] == runs[1][1]
+
+
+@pytest.mark.slow
+def test_bundled_recover_v1_operator_saves_what_the_scripted_responses_lose():
+    """The bundled CraneRecover-v1 operator on the first 20 held-out scenarios (seeds 20000+):
+    measured 3 overturns against 13 for drop-load and for no action (python evaluate.py), with
+    no release. A retrained or broken bundle that loses this shows here."""
+    import os
+
+    from agents.evaluation import PRETRAINED_DIR, run_episodes
+
+    path = os.path.join(PRETRAINED_DIR, "CraneRecover-v1", "model.zip")
+    seeds = list(range(20000, 20020))
+    learned = run_episodes("CraneRecover-v1", path, seeds, 0)
+    dropped = run_episodes("CraneRecover-v1", "drop-load", seeds, 0)
+
+    def count(res, key):
+        return sum(bool(e[key]) for e in res)
+
+    assert count(learned, "overturned") <= 5 < 10 <= count(dropped, "overturned")
+    assert count(learned, "released") <= 2
