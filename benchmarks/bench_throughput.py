@@ -6,7 +6,7 @@ produces.
 
 Run from the repository root::
 
-    python benchmarks/bench_throughput.py            # a few minutes
+    python benchmarks/bench_throughput.py            # a few minutes (3 repeats of every pair)
     python benchmarks/bench_throughput.py --quick    # smoke test (figures meaningless)
     python benchmarks/bench_throughput.py --json out/throughput.json
 
@@ -248,10 +248,14 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=None, help="env steps per figure")
     ap.add_argument("--ppo-steps", type=int, default=None, help="PPO timesteps per figure")
     ap.add_argument("--no-ppo", action="store_true", help="skip the PPO figures")
+    ap.add_argument("--repeats", type=int, default=None, help="pairs per ratio (default 3; 1 with --quick)")
     ap.add_argument("--json", metavar="PATH")
     args = ap.parse_args(argv)
     n = args.steps or (60 if args.quick else 3000)
     n_ppo = args.ppo_steps or (512 if args.quick else 8192)
+    args.repeats = args.repeats or (1 if args.quick else 3)
+    if args.repeats < 1:
+        ap.error("--repeats must be >= 1")
     fig: dict[str, float] = {}
 
     def put(name, value, unit=""):
@@ -264,13 +268,28 @@ def main(argv=None) -> int:
     put("one env (steps/s)", base)
     # each vector figure against one env doing the same work (same trajectories): the ratio
     configs = [(2, 1, "batched"), (2, 2, "batched"), (8, 2, "batched"), (2, None, "subproc")]
+    # each pair (vector env, one env on the same work) measured back to back, its order swapped
+    # every repeat; the medians and the spread over the repeats are printed (the host is shared:
+    # a single pair can be off by half)
+    dim = 5 if "Recover" in ENV_ID else 4
     for k, threads, kind in configs:
-        acts = _streams(k, max(1, n // k), 5 if "Recover" in ENV_ID else 4, 0)
-        ref = same_work(acts, "next" if kind == "batched" else "same")
-        v = batched(acts, threads) if kind == "batched" else subproc(acts)
+        acts = _streams(k, max(1, n // k), dim, 0)
         name = f"batched, {k} envs, {threads} thread(s)" if kind == "batched" else f"SubprocVecEnv, {k} envs"
-        put(f"{name} (steps/s)", v)
-        put(f"{name} / one env, same work", v / ref)
+        vs, ratios = [], []
+        for r in range(args.repeats):
+            pair = []
+            for which in ("ref", "vec") if r % 2 == 0 else ("vec", "ref"):
+                if which == "ref":
+                    pair.append(("ref", same_work(acts, "next" if kind == "batched" else "same")))
+                else:
+                    pair.append(("vec", batched(acts, threads) if kind == "batched" else subproc(acts)))
+            d = dict(pair)
+            vs.append(d["vec"])
+            ratios.append(d["vec"] / d["ref"])
+        put(f"{name} (steps/s)", float(np.median(vs)))
+        put(f"{name} / one env, same work", float(np.median(ratios)))
+        if args.repeats > 1:
+            print(f"{name} / one env, same work, min-max over {args.repeats}: {min(ratios):.2f}-{max(ratios):.2f}")
     h = hopper(n)
     if h is None:
         print("Hopper-v5: mujoco not installed (pip install -e '.[bench]')")
@@ -279,11 +298,16 @@ def main(argv=None) -> int:
         put("one crane env / Hopper-v5 (per env step)", base / h)
         put("one crane env / Hopper-v5 (per simulated second: 0.1 s against 0.008 s a step)", base * 0.1 / (h * 0.008))
     if not args.no_ppo:
-        pb = ppo(n_ppo, "batched")
-        put("PPO, batched 2 envs (timesteps/s)", pb)
-        ps = ppo(n_ppo, "subproc")
-        put("PPO, SubprocVecEnv 2 envs (timesteps/s)", ps)
-        put("PPO batched / SubprocVecEnv", pb / ps)
+        pbs, pss = [], []
+        for r in range(args.repeats):
+            for kind in ("batched", "subproc") if r % 2 == 0 else ("subproc", "batched"):
+                (pbs if kind == "batched" else pss).append(ppo(n_ppo, kind))
+        put("PPO, batched 2 envs (timesteps/s)", float(np.median(pbs)))
+        put("PPO, SubprocVecEnv 2 envs (timesteps/s)", float(np.median(pss)))
+        ratios = [b / p for b, p in zip(pbs, pss, strict=True)]
+        put("PPO batched / SubprocVecEnv", float(np.median(ratios)))
+        if args.repeats > 1:
+            print(f"PPO batched / SubprocVecEnv, min-max over {args.repeats}: {min(ratios):.2f}-{max(ratios):.2f}")
     for kind, row in breakdown(max(30, n // 3)).items():
         for k, v in row.items():
             put(f"breakdown {kind}: {k}", float(v))
