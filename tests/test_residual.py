@@ -147,4 +147,6 @@ def test_train_residual_end_to_end_and_the_model_loads_as_a_residual_policy(tmp_
     assert a.shape == (4,) and env.action_space.contains(a)
     batch, _ = pol.predict(np.stack([obs, obs]), episode_start=np.array([True, True]))
     assert batch.shape == (2, 4)
-    np.testing.assert_allclose(batch[0], batch[1])
+    # float32 rows of one batched matmul: the BLAS may take another kernel path for each row
+    # (CI saw 7e-10 apart), so equal to float32 precision, not bit for bit
+    np.testing.assert_allclose(batch[0], batch[1], rtol=1e-5, atol=1e-6)
