@@ -24,40 +24,20 @@ from __future__ import annotations
 import argparse
 import multiprocessing as mp
 import sys
-import time
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+for _p in (ROOT, ROOT / "benchmarks"):  # the package, and bench_throughput beside this file
+    if str(_p) not in sys.path:
+        sys.path.insert(0, str(_p))
 
-ENV_ID = "CraneRecover-v0"
-
-
-def _acts(n: int, seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    a = rng.uniform(-1, 1, (n, 5)).astype(np.float32)
-    a[:, 4] = -1.0  # keep the payload
-    return a
+# the streams, the one env on the same work and the vector envs' timing are bench_throughput's
+from bench_throughput import _streams, batched, same_work, subproc  # noqa: E402
 
 
 def _one(n: int, seed: int = 0) -> float:
-    import gymnasium as gym
-
-    import crane_env  # noqa: F401
-
-    env = gym.make(ENV_ID)
-    acts = _acts(n, seed)
-    env.reset(seed=seed)
-    env.step(acts[0])
-    t0 = time.perf_counter()
-    for a in acts:
-        _, _, term, trunc, _ = env.step(a)
-        if term or trunc:
-            env.reset()
-    return n / (time.perf_counter() - t0)
+    """Steps per second of one env on its own random-action stream (seed ``seed``)."""
+    return same_work(_streams(1, n, 5, seed), "same", seed)
 
 
 def _worker(n: int, seed: int, start, out) -> None:
@@ -81,39 +61,6 @@ def free_processes(n: int, k: int = 2) -> float:
     return float(sum(rates))
 
 
-def subproc(n: int, k: int) -> float:
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import SubprocVecEnv
-
-    venv = make_vec_env(f"crane_env:{ENV_ID}", n_envs=k, seed=0, vec_env_cls=SubprocVecEnv)
-    steps = max(1, n // k)
-    acts = np.stack([_acts(steps, i) for i in range(k)], axis=1)
-    venv.reset()
-    venv.step(acts[0])
-    t0 = time.perf_counter()
-    for a in acts:
-        venv.step(a)
-    wall = time.perf_counter() - t0
-    venv.close()
-    return steps * k / wall
-
-
-def batched(n: int, k: int, threads: int) -> float:
-    from crane_env.envs.vector import CraneVectorEnv
-
-    venv = CraneVectorEnv(ENV_ID, num_envs=k, n_threads=threads)
-    steps = max(1, n // k)
-    acts = np.stack([_acts(steps, i) for i in range(k)], axis=1)
-    venv.reset(seed=0)
-    venv.step(acts[0])
-    t0 = time.perf_counter()
-    for a in acts:
-        venv.step(a)
-    wall = time.perf_counter() - t0
-    venv.close()
-    return steps * k / wall
-
-
 def main(argv=None) -> int:
     import warnings
 
@@ -127,9 +74,9 @@ def main(argv=None) -> int:
     rows = [
         ("one env", base),
         ("two free processes", free_processes(n)),
-        ("SubprocVecEnv, 1 env", subproc(n, 1)),
-        ("SubprocVecEnv, 2 envs", subproc(n, 2)),
-        ("batched, 2 envs, 2 threads", batched(n, 2, 2)),
+        ("SubprocVecEnv, 1 env", subproc(_streams(1, n, 5, 0))),
+        ("SubprocVecEnv, 2 envs", subproc(_streams(2, n // 2, 5, 0))),
+        ("batched, 2 envs, 2 threads", batched(_streams(2, n // 2, 5, 0), 2)),
     ]
     for name, v in rows:
         print(f"{name} (steps/s): {v:.1f}")
