@@ -262,7 +262,7 @@ def test_operators_read_the_crane_from_the_model():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("env_id", ["CraneRecover-v0", "CraneLift-v0", "CraneRecover-v1"])
+@pytest.mark.parametrize("env_id", ["CraneRecover-v0", "CraneLift-v0", "CraneRecover-v1", "CraneLift-v1"])
 def test_bundled_policy_loads_and_its_evaluation_is_deterministic(env_id):
     """agents/pretrained/<env> (PPO + VecNormalize), one per env: loads through make_policy, is
     among evaluate.py's defaults, and a fixed scenario gives the same actions and return twice."""
@@ -291,6 +291,28 @@ def test_bundled_policy_loads_and_its_evaluation_is_deterministic(env_id):
         runs.append((np.array(acts), ret))
     env.close()
     assert np.array_equal(runs[0][0], runs[1][0]) and runs[0][1] == runs[1][1]
+
+
+def test_bundled_lift_v1_operator_is_evaluated_on_the_standard_task():
+    """The bundled CraneLift-v1 operator was trained on a curriculum (a ground failure in every
+    episode, a heavier overturn penalty): its config keeps those as ``train_env_kwargs``, so
+    evaluate.py's default run (the bundle among its policies) uses the standard task, not the
+    curriculum, while the residual base it needs is still read from the config."""
+    import os
+
+    import yaml
+
+    from agents.evaluation import PRETRAINED_DIR, _run_env_kwargs, default_policies
+    from agents.policies import run_config
+
+    path = os.path.join(PRETRAINED_DIR, "CraneLift-v1", "model.zip")
+    assert path in default_policies("CraneLift-v1")
+    assert _run_env_kwargs(path, "CraneLift-v1") == {}
+    hp = run_config(path, "CraneLift-v1")
+    assert hp["residual"]["base"] == "lift" and hp["residual"]["scale"] == 1.0
+    with open(os.path.join(PRETRAINED_DIR, "CraneLift-v1", "config.yml")) as f:
+        cfg = yaml.safe_load(f)["CraneLift-v1"]
+    assert cfg["train_env_kwargs"]["ranges"]["failure_probability"] == 1.0
 
 
 @pytest.mark.slow
