@@ -21,6 +21,11 @@ looks like), ``bang-bang`` (each lever at -1 or +1, switched at random every 0.5
 ``held`` (constant levers per episode). For each: microseconds per env step in the physics
 (``Simulator.control``), in the rest of the env step (observation, reward, info, checks), the
 physics steps and the integrator's event substeps per control step.
+
+``physics of 2 envs in turns / one after the other``: the compiled physics alone of two envs
+stepped in turns, as the batched env on one thread does, against one after the other, as one env
+doing the same work does (:func:`interleaved_physics`): whether switching simulators costs
+anything by itself.
 """
 
 from __future__ import annotations
@@ -152,6 +157,50 @@ def subproc(acts: np.ndarray, seed: int = 0) -> float:
     venv.step(acts[0])  # the workers' first step (compiled code loaded) before the timing
     venv.seed(seed)
     return _time_vec(venv, acts, venv.reset)
+
+
+def interleaved_physics(n_controls: int, repeats: int, seed: int = 0) -> tuple[float, float, float]:
+    """The physics alone of two envs (``Simulator.control``, CraneRecover-v0's random valve
+    voltages), stepped in turns (as the batched env on one thread steps them) against one after
+    the other (as one env doing the same work does), from the same states: throughput in turns /
+    one after the other, median and min-max over ``repeats`` back-to-back pairs (order swapped
+    every repeat). The end states are checked bit-identical. 1.00 says the turns cost nothing:
+    no cache or predictor penalty from switching simulators."""
+    import copy
+
+    import gymnasium as gym
+
+    envs = [gym.make(ENV_ID).unwrapped for _ in range(2)]
+    for i, e in enumerate(envs):
+        e.reset(seed=seed + i)
+    fs = envs[0].frame_skip
+    volts = np.random.default_rng(seed).uniform(-1, 1, (n_controls, 2, 4))
+    start = [copy.deepcopy(e.sim) for e in envs]
+
+    def run(turns: bool):
+        sims = [copy.deepcopy(s) for s in start]
+        t0 = time.perf_counter()
+        if turns:
+            for k in range(n_controls):
+                for i in range(2):
+                    sims[i].control(volts[k, i], fs)
+        else:
+            for i in range(2):
+                for k in range(n_controls):
+                    sims[i].control(volts[k, i], fs)
+        return time.perf_counter() - t0, sims
+
+    _, a = run(True)
+    _, b = run(False)
+    if not all(np.array_equal(x.x, y.x) for x, y in zip(a, b, strict=True)):
+        raise RuntimeError("interleaved_physics: the two orders ended in different states")
+    ratios = []
+    for r in range(repeats):
+        t = {}
+        for turns in (True, False) if r % 2 == 0 else (False, True):
+            t[turns] = run(turns)[0]
+        ratios.append(t[False] / t[True])
+    return float(np.median(ratios)), min(ratios), max(ratios)
 
 
 def hopper(n_steps: int, seed: int = 0) -> float | None:
@@ -290,6 +339,9 @@ def main(argv=None) -> int:
         put(f"{name} / one env, same work", float(np.median(ratios)))
         if args.repeats > 1:
             print(f"{name} / one env, same work, min-max over {args.repeats}: {min(ratios):.2f}-{max(ratios):.2f}")
+    med, lo, hi = interleaved_physics(max(20, n // 10), max(3, args.repeats))
+    put("physics of 2 envs in turns / one after the other", med)
+    print(f"physics of 2 envs in turns / one after the other, min-max: {lo:.2f}-{hi:.2f}")
     h = hopper(n)
     if h is None:
         print("Hopper-v5: mujoco not installed (pip install -e '.[bench]')")
