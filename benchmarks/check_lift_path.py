@@ -38,6 +38,7 @@ def run(seeds: list[int]) -> list[dict]:
 
     import crane_env  # noqa: F401 - registers the envs
     from agents.policies import make_policy
+    from crane_env.envs.tasks.lift import LiftTask
     from crane_env.physics.load_chart import LoadChart
 
     chart = LoadChart.for_model()
@@ -54,8 +55,9 @@ def run(seeds: list[int]) -> list[dict]:
             sc = u.scenario
             s2, e2, t2, _ = sc.target_pose
             checked = math.inf
-            for k in range(9):
-                sk = sc.swing + (s2 - sc.swing) * k / 8
+            n = LiftTask.PATH_POINTS  # the slew angles the draw checks
+            for k in range(n):
+                sk = sc.swing + (s2 - sc.swing) * k / (n - 1)
                 checked = min(checked, chart.limit(sk, e2, t2), chart.limit(sk, sc.elevation, sc.telescope))
             worst = 0.0
             for _ in range(600):
