@@ -157,3 +157,54 @@ def test_batched_infos_are_gymnasiums_add_info():
         steps.append((i, e.step(np.zeros(5, np.float32))[4]))
     _same_infos(venv._batch_infos(steps[::-1]), reference(steps[::-1]))
     venv.close()
+
+
+def test_sb3_face_follows_the_single_env_across_resets_with_more_envs_than_threads():
+    """Five envs on two threads, each thread taking the next env's step (and its reset on done)
+    as it finishes its last: every env still follows the single env with its seed bit for bit,
+    with SB3's reset within the step."""
+    n, steps = 5, 30
+    acts = _actions("CraneRecover-v0", n, steps, seed=7)
+    venv = CraneSB3VecEnv("CraneRecover-v0", num_envs=n, n_threads=2, env_kwargs={"max_episode_steps": 7})
+    venv.seed(20)
+    got = [[o] for o in venv.reset()]
+    dones = np.zeros((steps, n), dtype=bool)
+    for k, a in enumerate(acts):
+        obs, _, done, infos = venv.step(a)
+        dones[k] = done
+        for i in range(n):
+            got[i].append(infos[i]["terminal_observation"] if done[i] else obs[i])
+            if done[i]:
+                got[i].append(obs[i])  # the new episode's first observation
+    venv.close()
+    assert dones.sum(axis=0).min() >= 3  # every env reset several times inside a step job
+    for i in range(n):
+        env = gym.make("CraneRecover-v0", max_episode_steps=7)
+        want = [env.reset(seed=20 + i)[0]]
+        for a in acts[:, i]:
+            o, _, term, trunc, _ = env.step(a)
+            want.append(o)
+            if term or trunc:
+                want.append(env.reset()[0])
+        assert len(got[i]) == len(want)
+        for k, (x, y) in enumerate(zip(got[i], want, strict=True)):
+            np.testing.assert_array_equal(x, y, err_msg=f"env {i} obs {k}")
+
+
+@pytest.mark.parametrize("face", ["gymnasium", "sb3"])
+def test_a_bad_action_raises_before_any_env_moves(face):
+    n = 4
+    if face == "gymnasium":
+        venv = CraneVectorEnv("CraneLift-v1", num_envs=n, n_threads=2)
+        venv.reset(seed=0)
+    else:
+        venv = CraneSB3VecEnv("CraneLift-v1", num_envs=n, n_threads=2)
+        venv.seed(0)
+        venv.reset()
+    t0 = [e.sim.t for e in venv.envs]
+    a = np.zeros((n, 4), np.float32)
+    a[3, 1] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        venv.step(a)
+    assert [e.sim.t for e in venv.envs] == t0
+    venv.close()

@@ -1,12 +1,15 @@
 """Batched vector environments: N crane envs in one process, their physics stepped in parallel.
 
-Each control step runs three phases: every env checks its action and sets its valves (Python),
-then the physics of all envs runs on ``n_threads`` threads (each env's control period is one
-compiled call, :meth:`Simulator.control <crane_env.physics.Simulator.control>`, compiled
-``nogil``, so the threads run on separate cores with no pickling and no inter-process traffic),
-then every env builds its observation, reward and info (Python). Each sub-env is the same
-:class:`~crane_env.envs.crane.CraneEnv` as ``gym.make`` gives, seeded ``seed + i``, so env ``i``
-of a batch follows the single env with that seed bit for bit.
+Each control step checks every env's action and sets its valves first (Python; a bad action
+raises before any env moves), then runs one job per env on ``n_threads`` threads, each thread
+taking the next env as it finishes its last: the env's control period (one compiled call,
+:meth:`Simulator.control <crane_env.physics.Simulator.control>`, compiled ``nogil``), its
+observation, reward and info, and its reset where one is due (Python). The physics releases the
+GIL, so one thread's Python (a reset's statics above all: 10-25 ms against about 0.6 ms of
+physics a step) runs beside the other threads' physics, with no pickling and no inter-process
+traffic. Each sub-env is the same :class:`~crane_env.envs.crane.CraneEnv` as ``gym.make``
+gives, seeded ``seed + i``, and a job touches its own env only, so env ``i`` of a batch follows
+the single env with that seed bit for bit, whichever thread ran it.
 
 Two faces over one core:
 
@@ -23,6 +26,8 @@ Two faces over one core:
 
 from __future__ import annotations
 
+import functools
+import itertools
 import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
@@ -64,11 +69,8 @@ class _BatchCore:
         self.n_threads = min(n, default_threads() if n_threads is None else int(n_threads))
         if self.n_threads < 1:
             raise ValueError(f"n_threads must be >= 1, got {n_threads!r}")
-        # the calling thread runs the first chunk itself, the pool the others (one hand-off fewer)
+        # the calling thread takes jobs too, the pool's n_threads - 1 the others
         self._pool = ThreadPoolExecutor(self.n_threads - 1) if self.n_threads > 1 else None
-        # contiguous chunks of envs, one per thread
-        bounds = np.linspace(0, n, self.n_threads + 1).round().astype(int)
-        self._chunks = [list(range(bounds[k], bounds[k + 1])) for k in range(self.n_threads)]
         self.elapsed = np.zeros(n, dtype=np.int64)
         self.first = self.envs[0]
 
@@ -76,39 +78,64 @@ class _BatchCore:
         self.elapsed[i] = 0
         return self.envs[i].reset(seed=seed, options=options)
 
-    def _physics(self, chunk: list[int], run: list[bool]) -> None:
-        for i in chunk:
-            if run[i]:
-                e = self.envs[i]
-                e.sim.control(e._volts, e.frame_skip)
+    def run_jobs(self, jobs: list) -> list:
+        """Run ``jobs`` (callables, one per env) on the threads, each thread taking the next job
+        when it is done with its last; their results in order. A job's compiled physics
+        releases the GIL, so one thread's Python (an observation, a reset's statics) runs
+        beside the other threads' physics. Every job touches its own env only: the results do
+        not depend on which thread ran which job."""
+        n = len(jobs)
+        results: list = [None] * n
+        if self._pool is None or n == 1:
+            for k in range(n):
+                results[k] = jobs[k]()
+            return results
+        counter = itertools.count()  # next() is atomic under the GIL
+        failed: list[BaseException] = []
 
-    def step_envs(self, idx: list[int], actions: np.ndarray) -> list[tuple]:
-        """Step the envs ``idx`` (actions row k for env idx[k]); physics on the threads."""
-        n = len(self.envs)
-        run = [False] * n
-        pre: dict[int, tuple] = {}
-        for k, i in enumerate(idx):
-            a, released, go = self.envs[i]._begin_step(actions[k])
-            pre[i] = (a, released)
-            run[i] = go
-        if self._pool is None:
-            self._physics(idx, run)
-        else:
-            wanted = set(idx)
-            chunks = [[i for i in c if i in wanted] for c in self._chunks]
-            futures = [self._pool.submit(self._physics, c, run) for c in chunks[1:] if c]
-            try:
-                self._physics(chunks[0], run)
-            finally:  # never leave a worker stepping an env the caller goes on to use
-                for f in futures:
-                    f.result()
-        out = []
-        for i in idx:
-            obs, r, term, trunc, info = self.envs[i]._finish_step(*pre[i])
+        def worker() -> None:
+            while not failed:
+                k = next(counter)
+                if k >= n:
+                    return
+                try:
+                    results[k] = jobs[k]()
+                except BaseException as exc:  # stop the others, re-raised below
+                    failed.append(exc)
+                    raise
+
+        futures = [self._pool.submit(worker) for _ in range(min(n, self.n_threads) - 1)]
+        try:
+            worker()
+        finally:  # never leave a worker stepping an env the caller goes on to use
+            for f in futures:
+                f.exception()
+        if failed:
+            raise failed[0]
+        return results
+
+    def step_envs(self, idx: list[int], actions: np.ndarray, after=None, extra: list | None = None) -> list:
+        """Step the envs ``idx`` (actions row k for env idx[k]). Every action is checked and
+        set first (a bad one raises before any env moves), then each env's physics,
+        observation, reward and info run as one job on the threads (:meth:`run_jobs`).
+        ``after(i, result)``, if given, runs in the same job on its result (a reset on done);
+        ``extra`` jobs (resets) run on the threads beside them, their results first."""
+        pre = [self.envs[i]._begin_step(actions[k]) for k, i in enumerate(idx)]
+
+        def job(k: int, i: int):
+            a, released, go = pre[k]
+            e = self.envs[i]
+            if go:
+                e.sim.control(e._volts, e.frame_skip)
+            obs, r, term, trunc, info = e._finish_step(a, released)
             self.elapsed[i] += 1
             trunc = bool(trunc or self.elapsed[i] >= self.max_episode_steps)
-            out.append((obs, r, term, trunc, info))
-        return out
+            out = (obs, r, term, trunc, info)
+            return after(i, out) if after is not None else out
+
+        jobs = list(extra or [])
+        jobs += [functools.partial(job, k, i) for k, i in enumerate(idx)]
+        return self.run_jobs(jobs)
 
     def close(self) -> None:
         if self._pool is not None:
@@ -183,15 +210,16 @@ class CraneVectorEnv(VectorEnv):
             raise ValueError(f"actions must have {self.num_envs} rows, got {actions.shape}")
         items = []
         stepping = [i for i in range(self.num_envs) if not self._autoreset[i]]
-        results = self._core.step_envs(stepping, actions[stepping]) if stepping else []
-        for i in range(self.num_envs):
-            if self._autoreset[i]:
-                obs, info = self._core.reset_one(i, None, None)
-                self._obs[i] = obs
-                self._rewards[i] = 0.0
-                self._term[i] = self._trunc[i] = False
-                items.append((i, info))
-        for i, (obs, r, term, trunc, info) in zip(stepping, results, strict=True):
+        resetting = [i for i in range(self.num_envs) if self._autoreset[i]]
+        # next-step autoreset: the envs that ended last step reset, on the threads beside the others' steps
+        resets = [functools.partial(self._core.reset_one, i, None, None) for i in resetting]
+        results = self._core.step_envs(stepping, actions[stepping], extra=resets)
+        for i, (obs, info) in zip(resetting, results[: len(resetting)], strict=True):
+            self._obs[i] = obs
+            self._rewards[i] = 0.0
+            self._term[i] = self._trunc[i] = False
+            items.append((i, info))
+        for i, (obs, r, term, trunc, info) in zip(stepping, results[len(resetting) :], strict=True):
             self._obs[i] = obs
             self._rewards[i] = r
             self._term[i] = term
@@ -299,18 +327,27 @@ if _SB3VecEnv is not None:
         def step_async(self, actions) -> None:
             self._actions = np.asarray(actions)
 
+        def _reset_on_done(self, i: int, result: tuple) -> tuple:
+            """SB3's autoreset of env i within its step job: (obs, reward, done, info, reset info)."""
+            obs, r, term, trunc, info = result
+            done = bool(term or trunc)
+            info["TimeLimit.truncated"] = bool(trunc and not term)
+            reset_info = None
+            if done:
+                info["terminal_observation"] = obs
+                obs, reset_info = self._core.reset_one(i, None, None)
+            return obs, r, done, info, reset_info
+
         def step_wait(self):
-            results = self._core.step_envs(list(range(self.num_envs)), self._actions)
+            results = self._core.step_envs(list(range(self.num_envs)), self._actions, after=self._reset_on_done)
             rews = np.zeros(self.num_envs)  # float64, the env's reward exactly (as SubprocVecEnv stacks it)
             dones = np.zeros(self.num_envs, dtype=bool)
             infos = []
-            for i, (obs, r, term, trunc, info) in enumerate(results):
+            for i, (obs, r, done, info, reset_info) in enumerate(results):
                 rews[i] = r
-                dones[i] = term or trunc
-                info["TimeLimit.truncated"] = bool(trunc and not term)
-                if dones[i]:
-                    info["terminal_observation"] = obs
-                    obs, self.reset_infos[i] = self._core.reset_one(i, None, None)
+                dones[i] = done
+                if done:
+                    self.reset_infos[i] = reset_info
                 self._buf_obs[i] = obs
                 infos.append(info)
             return self._buf_obs.copy(), rews, dones, infos

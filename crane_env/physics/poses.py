@@ -26,8 +26,10 @@ passes through the base point A (frame 6 origin) at the world origin's x, y.
 
 from __future__ import annotations
 
+import collections
 import functools
 import math
+import threading
 from typing import NamedTuple
 
 import numpy as np
@@ -82,11 +84,27 @@ def _params(model: CraneModel):
     return pack(model)
 
 
-@functools.lru_cache(maxsize=4)
+#: each thread's scratch simulators, a few models each, the least recently used dropped
+_scratch = threading.local()
+_SCRATCH_MODELS = 4
+
+
 def _simulator(model: CraneModel):
+    """A scratch simulator of ``model``, kept for the next call in the same thread: one per
+    thread, since its state changes in every call (the batched vector env resets its envs on
+    several threads at once)."""
     from crane_env.physics.simulator import Simulator
 
-    return Simulator(model)
+    sims = getattr(_scratch, "sims", None)
+    if sims is None:
+        sims = _scratch.sims = collections.OrderedDict()
+    sim = sims.pop(model, None)
+    if sim is None:
+        sim = Simulator(model)
+        while len(sims) >= _SCRATCH_MODELS:
+            sims.popitem(last=False)
+    sims[model] = sim
+    return sim
 
 
 def _nominal(model: CraneModel, swing, elevation, telescope, rope, mode, yaw):
