@@ -7,7 +7,9 @@ taking the next env as it finishes its last: the env's control period (one compi
 observation, reward and info, and its reset where one is due (Python). The physics releases the
 GIL, so one thread's Python (a reset's statics above all: 10-25 ms against about 0.6 ms of
 physics a step) runs beside the other threads' physics, with no pickling and no inter-process
-traffic. Each sub-env is the same :class:`~crane_env.envs.crane.CraneEnv` as ``gym.make``
+traffic. With no more envs than threads (nothing to overlap the Python with) the threads run
+the physics only and the calling thread the rest, which hands the GIL over less often. Each
+sub-env is the same :class:`~crane_env.envs.crane.CraneEnv` as ``gym.make``
 gives, seeded ``seed + i``, and a job touches its own env only, so env ``i`` of a batch follows
 the single env with that seed bit for bit, whichever thread ran it.
 
@@ -122,20 +124,32 @@ class _BatchCore:
         ``extra`` jobs (resets) run on the threads beside them, their results first."""
         pre = [self.envs[i]._begin_step(actions[k]) for k, i in enumerate(idx)]
 
-        def job(k: int, i: int):
-            a, released, go = pre[k]
+        def physics(k: int, i: int) -> None:
             e = self.envs[i]
-            if go:
+            if pre[k][2]:
                 e.sim.control(e._volts, e.frame_skip)
-            obs, r, term, trunc, info = e._finish_step(a, released)
+
+        def finish(k: int, i: int):
+            a, released, _ = pre[k]
+            obs, r, term, trunc, info = self.envs[i]._finish_step(a, released)
             self.elapsed[i] += 1
             trunc = bool(trunc or self.elapsed[i] >= self.max_episode_steps)
             out = (obs, r, term, trunc, info)
             return after(i, out) if after is not None else out
 
-        jobs = list(extra or [])
-        jobs += [functools.partial(job, k, i) for k, i in enumerate(idx)]
-        return self.run_jobs(jobs)
+        extra = list(extra or [])
+        if len(idx) + len(extra) <= self.n_threads:
+            # a job per thread at most: nothing to overlap the Python with but the others'
+            # physics, so the threads run the physics only and this thread the rest (fewer
+            # hand-offs of the GIL)
+            self.run_jobs([functools.partial(physics, k, i) for k, i in enumerate(idx)])
+            return [j() for j in extra] + [finish(k, i) for k, i in enumerate(idx)]
+
+        def job(k: int, i: int):
+            physics(k, i)
+            return finish(k, i)
+
+        return self.run_jobs(extra + [functools.partial(job, k, i) for k, i in enumerate(idx)])
 
     def close(self) -> None:
         if self._pool is not None:
