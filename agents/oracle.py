@@ -181,7 +181,7 @@ def family(env: Any, sc: Any, settings: OracleSettings) -> list[tuple[str, Any]]
     lift = bool(u.task.has_success)
     release = bool(u.release_action)
     if lift:
-        stock = ["no-action", "lift", "lift-limited"]
+        stock = ["no-action", "lift", "lift-limited", "lift-sequenced"]
     else:
         stock = ["no-action", "stop", "raise-boom", "retract-raise"] + (["drop-load"] if release else [])
     out = [(n, make_policy(n, u)) for n in stock]

@@ -177,7 +177,8 @@ def make_policy(name_or_path: str, env: Any, **kw):
 
     Names: ``no-action``, ``stop``, ``raise-boom``, ``drop-load``, ``retract-raise`` (tilt
     responses, :mod:`agents.scripted`), ``lift`` and ``lift-limited`` (LiftOperator, alone or
-    behind the load-chart limiter, :class:`~agents.scripted.LoadChartLimiter`), ``lift-limited-v0``
+    behind the load-chart limiter, :class:`~agents.scripted.LoadChartLimiter`), ``lift-sequenced``
+    (:class:`~agents.scripted.SequencedLiftOperator`, its boom motions in a radius-safe order), ``lift-limited-v0``
     (behind the v0 limiter on the dynamic stability margin, :class:`~agents.scripted.LoadMomentLimiter`,
     for comparisons); ``oracle`` (the oracle's best action sequences played back per scenario,
     :mod:`agents.oracle`: evaluate.py loads them); anything ending in ``.zip`` or naming a file is an SB3 model (a

@@ -369,6 +369,17 @@ class LiftOperator(ScriptedOperator):
         el_lo, el_hi = self.elevation_range
         return min(max(el_g, el_lo), el_hi), tel_g
 
+    def _order(self, el: float, tel: float, el_g: float, tel_g: float) -> tuple[float, float]:
+        """The boom pose to move toward now, given the goal (el_g rad, tel_g m) from the present
+        (el, tel): this operator luffs and telescopes at once (:class:`SequencedLiftOperator`
+        orders them)."""
+        return el_g, tel_g
+
+    def _goal_radial(self, er: float, off_r: float) -> float:
+        """The tip's radial move (m, +out) the boom goal is set for, from the tip's error er
+        (the hook's plus the load's radial offset off_r from the tip): er here."""
+        return er
+
     def _profile(self, e: float, cap: float) -> float:
         """Tip speed toward an error e (m): capped, decelerating at tip_accel, linear near 0."""
         v = min(cap, math.sqrt(2.0 * self.tip_accel * abs(e)), abs(e) / self.horizon)
@@ -425,7 +436,10 @@ class LiftOperator(ScriptedOperator):
             # above the target with rope_goal of rope (inverse kinematics in the luffing plane
             # from the boom foot), reached on speed profiles; radial anti-sway on the luffing
             if phase >= 1:
-                el_g, tel_g = self._boom_goal(el[i], tel[i], er[i], dz[i] - rope[i] + m["rope_goal"])
+                el_g, tel_g = self._boom_goal(
+                    el[i], tel[i], self._goal_radial(er[i], off_r[i]), dz[i] - rope[i] + m["rope_goal"]
+                )
+                el_g, tel_g = self._order(el[i], tel[i], el_g, tel_g)
             else:
                 el_g, tel_g = el[i], tel[i]
             sb = max(tel[i] * math.sin(el[i]), 1.0)
@@ -451,6 +465,48 @@ class LiftOperator(ScriptedOperator):
         valve's dead band, linear; shares under 2 % give 0 (no chatter at the target)."""
         m = np.minimum(np.abs(u), 1.0)
         return np.where(m < 0.02, 0.0, np.sign(u) * (deadband + (1.0 - deadband) * m))
+
+
+class SequencedLiftOperator(LiftOperator):
+    """:class:`LiftOperator` moving its load the way an operator near the load chart does: never
+    further out than it has to.
+
+    - **Order**: of luffing and telescoping, the motion that shortens the load's radius goes
+      first, and the one that lengthens it waits until the first is within ``elevation_tol`` /
+      ``telescope_tol`` of its goal (telescope in before luffing down, luff up before
+      telescoping out). The radius, ``telescope cos(elevation)`` plus the boom foot's, falls
+      with the elevation and grows with the telescope, so on the way it stays under the larger
+      of the start's and the goal's; luffing down with the telescope still long passes over
+      both. Motions that both shorten or both lengthen the radius run at once, as in the stock
+      operator.
+    - **No chasing the swing-out**: the boom's radial goal is the smaller of the tip's radial
+      error (the hook's plus the load's radial offset from the tip, which the stock operator
+      uses) and the hook's, so a load swung out by the slew does not draw the boom out after it.
+      The radial anti-sway on the luffing is unchanged.
+
+    Why: the stock operator's overturns without a ground failure come from its path
+    (``benchmarks/check_lift_path.py``; README, Lift-v1). Tuned on the model-selection seeds
+    10000-10299 only (`python evaluate.py --env CraneLift-v1 --policies lift,lift-sequenced
+    --episodes 300 --seed0 10000`): 3.0 % overturns and 93.7 % success against the stock
+    operator's 6.3 % and 92.3 %.
+    """
+
+    #: rad and m within which the radius-shortening motion counts as done
+    elevation_tol = math.radians(0.5)
+    telescope_tol = 0.05
+
+    def _goal_radial(self, er, off_r):
+        # a load swung out (off_r > 0) does not draw the boom further out: the smaller of the
+        # tip's and the hook's radial error
+        return min(er, er - off_r)
+
+    def _order(self, el, tel, el_g, tel_g):
+        d_el, d_tel = el_g - el, tel_g - tel
+        if d_el < -self.elevation_tol and d_tel < -self.telescope_tol:  # luff down after telescoping in
+            return el, tel_g
+        if d_el > self.elevation_tol and d_tel > self.telescope_tol:  # telescope out after luffing up
+            return el_g, tel
+        return el_g, tel_g
 
 
 class _Limiter(ScriptedOperator):
@@ -640,4 +696,5 @@ SCRIPTED = {
     "drop-load": DropLoadOnTilt,
     "retract-raise": RetractAndRaise,
     "lift": LiftOperator,
+    "lift-sequenced": SequencedLiftOperator,
 }
