@@ -22,6 +22,7 @@ from agents.scripted import (
     NoAction,
     RaiseBoomOnTilt,
     RetractAndRaise,
+    SequencedLiftOperator,
     StopOnTilt,
 )
 
@@ -34,6 +35,7 @@ __all__ = [
     "DropLoadOnTilt",
     "RetractAndRaise",
     "LiftOperator",
+    "SequencedLiftOperator",
     "LoadChartLimiter",
     "LoadMomentLimiter",
 ]

@@ -191,6 +191,52 @@ def test_lift_operator_reaches_the_target_in_its_phases(seed):
     assert np.all(actions[:first_transfer, 3] > 0.0) and np.all(actions[:first_transfer, 2] == 0.0)
 
 
+def test_lift_sequenced_orders_the_boom_motions_so_the_radius_stays_short():
+    """The sequenced operator telescopes in before luffing down and luffs up before
+    telescoping out (each pair: one shortens the radius, the other lengthens it), and runs the
+    motions together where both shorten or both lengthen it; it does not chase a load swung out."""
+    from agents import LiftOperator, SequencedLiftOperator
+
+    op = SequencedLiftOperator(gym.make("CraneLift-v1"))
+    el, tel = 1.0, 12.0
+    assert op._order(el, tel, 0.8, 10.0) == (el, 10.0)  # luff down waits for telescope in
+    assert op._order(el, 10.03, 0.8, 10.0) == (0.8, 10.0)  # telescope within tolerance: luff
+    assert op._order(el, tel, 1.2, 14.0) == (1.2, tel)  # telescope out waits for luff up
+    assert op._order(el, tel, 1.2, 10.0) == (1.2, 10.0)  # both shorten: together
+    assert op._order(el, tel, 0.8, 14.0) == (0.8, 14.0)  # both lengthen: together
+    assert op._goal_radial(2.0, 0.5) == 1.5 and op._goal_radial(2.0, -0.5) == 2.0
+    assert LiftOperator(gym.make("CraneLift-v1"))._goal_radial(2.0, 0.5) == 2.0
+
+
+def test_lift_sequenced_saves_a_scenario_the_stock_lift_operator_overturns_on_its_path():
+    """Model-selection seed 10003 (no ground failure): the stock operator luffs down with the
+    telescope long and overturns; the sequenced one keeps the load's chart share lower on the
+    way and reaches the target."""
+    from crane_env.physics.load_chart import LoadChart
+
+    env = gym.make("CraneLift-v1")
+    u = env.unwrapped
+    chart = LoadChart.for_model(u.base_model)
+    st = u.observation_structure
+    out = {}
+    for name in ("lift", "lift-sequenced"):
+        obs, _ = env.reset(seed=10_003)
+        assert u.scenario.failure_support < 0
+        op = make_policy(name, env)
+        worst = 0.0
+        for _ in range(600):
+            o = obs * u.observation_scales
+            sw = math.atan2(o[st["swing_sin"]], o[st["swing_cos"]])
+            worst = max(worst, u.scenario.payload / chart.limit(sw, o[st["boom_elevation"]], o[st["telescope"]]))
+            obs, _, term, trunc, info = env.step(op.predict(obs)[0])
+            if term or trunc:
+                break
+        out[name] = (info["overturned"], info["is_success"], worst)
+    assert out["lift"][0] and not out["lift"][1]
+    assert not out["lift-sequenced"][0] and out["lift-sequenced"][1]
+    assert out["lift-sequenced"][2] < out["lift"][2] - 0.1
+
+
 def test_lift_operator_rejects_bad_parameters():
     from agents import LiftOperator
 

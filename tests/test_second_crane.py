@@ -199,7 +199,7 @@ def _run(env, policy, sc, steps: int = 15):
 
 @pytest.mark.parametrize("name", sorted(SCRIPTED))
 def test_every_scripted_operator_runs_on_it(crane, name):
-    lift = name == "lift"
+    lift = name.startswith("lift")
     env = gym.make("CraneLift-v0" if lift else "CraneRecover-v0", model=crane)
     policy = SCRIPTED[name](env)
     assert policy.model is crane
