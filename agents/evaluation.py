@@ -127,7 +127,8 @@ def parse_policies(text: str, which: str = "best") -> list[tuple[str, str]]:
 
 def default_policies(env_id: str) -> str:
     """The scripted responses for the env and its bundled policy (agents/pretrained/<env>/model.zip)."""
-    names = "no-action,stop,drop-load,raise-boom,retract-raise" if "Recover" in env_id else "lift,lift-limited"
+    recover = "no-action,stop,drop-load,raise-boom,retract-raise"
+    names = recover if "Recover" in env_id else "lift,lift-limited,lift-sequenced"
     bundled = os.path.join(PRETRAINED_DIR, env_id, "model.zip")
     return names + (f",{bundled}" if os.path.exists(bundled) else "")
 

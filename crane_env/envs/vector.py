@@ -88,9 +88,20 @@ class _BatchCore:
         not depend on which thread ran which job."""
         n = len(jobs)
         results: list = [None] * n
-        if self._pool is None or n == 1:
+        if self._pool is None or n <= 1:
             for k in range(n):
                 results[k] = jobs[k]()
+            return results
+        if n <= self.n_threads:
+            # a job per thread: each its own (this thread the first), none taken from another
+            futures = [self._pool.submit(j) for j in jobs[1:]]
+            try:
+                results[0] = jobs[0]()
+            finally:  # never leave a worker stepping an env the caller goes on to use
+                for f in futures:
+                    f.exception()
+            for k, f in enumerate(futures, start=1):
+                results[k] = f.result()
             return results
         counter = itertools.count()  # next() is atomic under the GIL
         failed: list[BaseException] = []
