@@ -117,7 +117,7 @@ class _BatchCore:
                     failed.append(exc)
                     raise
 
-        futures = [self._pool.submit(worker) for _ in range(min(n, self.n_threads) - 1)]
+        futures = [self._pool.submit(worker) for _ in range(self.n_threads - 1)]  # n > n_threads here
         try:
             worker()
         finally:  # never leave a worker stepping an env the caller goes on to use
