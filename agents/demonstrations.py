@@ -21,6 +21,7 @@ CLI (the oracle's records first, then the pairs as an ``.npz``)::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import glob
 import json
 import os
@@ -50,6 +51,9 @@ class Demonstrations:
     episode: np.ndarray
     seeds: np.ndarray
     classes: np.ndarray
+    #: None: pairs of the env's own action; else the residual (``{"base", "scale", "limited"}``,
+    #: :func:`agents.residual.check_residual`) whose corrections they are (:meth:`for_residual`)
+    residual: dict | None = None
 
     def __post_init__(self):
         n = len(self.obs)
@@ -68,6 +72,7 @@ class Demonstrations:
             episode=self.episode,
             seeds=self.seeds,
             classes=self.classes,
+            residual=np.array(json.dumps(self.residual)),
         )
 
     @classmethod
@@ -81,7 +86,44 @@ class Demonstrations:
                 episode=z["episode"],
                 seeds=z["seeds"],
                 classes=z["classes"],
+                residual=json.loads(str(z["residual"])) if "residual" in z.files else None,
             )
+
+    def for_residual(self, residual: Any) -> Demonstrations:
+        """The same demonstrations as pairs of a residual learner (:mod:`agents.residual`,
+        ``train.py --residual``): each episode's observations are played to the base operator in
+        order (its memory cleared at each episode's start, as :class:`ResidualAction` does) for
+        its action b; the observation becomes the residual's (the env's, then b) and the action
+        the correction that gives the demonstrated action, ``clip((a - b) / scale, -1, 1)``
+        (exact where ``|a - b| <= scale``). A limited residual (``limited: true``) is refused:
+        the limiter's blocking is not the demonstration's."""
+        import gymnasium as gym
+
+        import crane_env  # noqa: F401  (registers the ids)
+        from agents.policies import make_policy
+        from agents.residual import check_residual
+
+        cfg = check_residual(residual)
+        if cfg is None:
+            raise ValueError("for_residual: give the residual ({base: name, scale: s})")
+        if self.residual is not None:
+            raise ValueError("for_residual: these are a residual's pairs already")
+        if cfg["limited"]:
+            raise ValueError("for_residual: not for a limited residual (the limiter changes the applied action)")
+        env = gym.make(self.env_id, **self.env_kwargs)
+        try:
+            base = make_policy(cfg["base"], env.unwrapped)
+            b = np.empty_like(self.actions)
+            for k in range(len(self.obs)):
+                if k == 0 or self.episode[k] != self.episode[k - 1]:
+                    base.reset()
+                b[k] = np.asarray(base.predict(self.obs[k])[0], dtype=np.float32).reshape(-1)
+        finally:
+            env.close()
+        corr = np.clip((self.actions - b) / cfg["scale"], -1.0, 1.0).astype(np.float32)
+        return dataclasses.replace(
+            self, obs=np.concatenate([self.obs, b], axis=1).astype(np.float32), actions=corr, residual=cfg
+        )
 
 
 def load_records(folder: str) -> list[dict]:

@@ -327,7 +327,8 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="NPZ|FOLDER",
         help="warm start (PPO/A2C): behaviour-clone the policy on the oracle's saves first (agents.demonstrations: "
-        "an .npz of pairs or a folder of oracle records); the cloned policy is saved as bc_model.zip",
+        "an .npz of pairs or a folder of oracle or agents.reactive records; with --residual the pairs become the "
+        "corrections to the base operator's actions); the cloned policy is saved as bc_model.zip",
     )
     p.add_argument("--bc-epochs", type=int, default=30, help="epochs of behaviour cloning on --demos")
     p.add_argument("--out", default="runs", help="parent folder of the run folder")

@@ -330,8 +330,8 @@ def _check_demos(args: argparse.Namespace, algo: str, env_id: str, residual, env
 
     if algo != "ppo":
         raise ValueError(f"--demos: behaviour cloning warm-starts PPO (a Gaussian policy), not {algo}")
-    if args.resume is not None or residual is not None:
-        raise ValueError("--demos: not with --resume or --residual (the cloned actions are the env's own)")
+    if args.resume is not None:
+        raise ValueError("--demos: not with --resume (the cloning starts a new policy)")
     if getattr(args, "bc_epochs", 0) < 0:
         raise ValueError(f"--bc-epochs must be >= 0, got {args.bc_epochs}")
     if os.path.isfile(path) and path.endswith(".npz"):
@@ -346,6 +346,10 @@ def _check_demos(args: argparse.Namespace, algo: str, env_id: str, residual, env
         raise ValueError(
             f"--demos: the demonstrations were played with env kwargs {demos.env_kwargs}, the run has {env_kwargs}"
         )
+    if residual is not None and demos.residual is None:
+        demos = demos.for_residual(residual)  # the corrections to the base operator's actions
+    elif demos.residual != residual:
+        raise ValueError(f"--demos: the pairs are of the residual {demos.residual}, the run's is {residual}")
     return demos
 
 

@@ -115,6 +115,16 @@ def test_train_py_warm_starts_from_demonstrations(demos, tmp_path):
         assert os.path.isfile(os.path.join(run, name)), name
     with open(os.path.join(run, "bc.json")) as f:
         assert json.load(f)["pairs"] == len(demos.obs)
+    # with --residual the pairs become the corrections to the base operator's actions
+    res = train(build_parser().parse_args([*common, "--demos", npz, "--bc-epochs", "1", "--residual", "stop"]))
+    with open(os.path.join(res["run_dir"], "bc.json")) as f:
+        assert json.load(f)["pairs"] == len(demos.obs)
+    # pairs of one residual are refused for another
+    npz_res = str(tmp_path / "res.npz")
+    demos.for_residual({"base": "stop", "scale": 0.5}).save(npz_res)
+    other_res = build_parser().parse_args([*common, "--demos", npz_res, "--residual", "raise-boom"])
+    with pytest.raises(ValueError, match="residual"):
+        prepare(other_res)
     # the demonstrations must be of the run's env, and only for PPO / A2C
     bad = build_parser().parse_args([*common, "--demos", npz, "--algo", "sac"])
     with pytest.raises(ValueError, match="--demos"):
