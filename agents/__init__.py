@@ -1,7 +1,9 @@
 """Operators for the crane environments: scripted responses and stable-baselines3 glue.
 
-- :mod:`agents.scripted`: the paper's tilt responses, a lift operator and the load-moment
-  limiters (the load-chart one, and v0 on the dynamic stability margin);
+- :mod:`agents.scripted`: the paper's tilt responses, the lift operators, the load-moment
+  limiters (the load-chart one, and v0 on the dynamic stability margin) and the tilt guard;
+- :mod:`agents.oracle` (the privileged upper bound per scenario), :mod:`agents.reactive` (the
+  best reaction to a ground failure), :mod:`agents.demonstrations` (their saves as pairs);
 - :mod:`agents.policies`: ``make_policy(name_or_path, env)`` (a name, a model ``.zip`` or a
   train.py run folder; each model with its own normalisation statistics, ``stats_path``);
 - :mod:`agents.training`: env construction, algorithms, hyperparameters and their checks, the
@@ -24,6 +26,7 @@ from agents.scripted import (
     RetractAndRaise,
     SequencedLiftOperator,
     StopOnTilt,
+    TiltGuard,
 )
 
 __all__ = [
@@ -38,4 +41,5 @@ __all__ = [
     "SequencedLiftOperator",
     "LoadChartLimiter",
     "LoadMomentLimiter",
+    "TiltGuard",
 ]

@@ -128,7 +128,7 @@ def parse_policies(text: str, which: str = "best") -> list[tuple[str, str]]:
 def default_policies(env_id: str) -> str:
     """The scripted responses for the env and its bundled policy (agents/pretrained/<env>/model.zip)."""
     recover = "no-action,stop,drop-load,raise-boom,retract-raise"
-    names = recover if "Recover" in env_id else "lift,lift-limited,lift-sequenced"
+    names = recover if "Recover" in env_id else "lift,lift-limited,lift-sequenced,lift-guarded"
     bundled = os.path.join(PRETRAINED_DIR, env_id, "model.zip")
     return names + (f",{bundled}" if os.path.exists(bundled) else "")
 

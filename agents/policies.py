@@ -10,10 +10,17 @@ from typing import Any
 
 import numpy as np
 
-from agents.scripted import SCRIPTED, LiftOperator, LoadChartLimiter, LoadMomentLimiter
+from agents.scripted import (
+    SCRIPTED,
+    LiftOperator,
+    LoadChartLimiter,
+    LoadMomentLimiter,
+    SequencedLiftOperator,
+    TiltGuard,
+)
 
 #: every policy name make_policy knows
-POLICY_NAMES = (*SCRIPTED, "lift-limited", "lift-limited-v0", "oracle")
+POLICY_NAMES = (*SCRIPTED, "lift-limited", "lift-guarded", "lift-limited-v0", "oracle")
 ALGOS = ("ppo", "sac", "td3")
 
 
@@ -178,7 +185,9 @@ def make_policy(name_or_path: str, env: Any, **kw):
     Names: ``no-action``, ``stop``, ``raise-boom``, ``drop-load``, ``retract-raise`` (tilt
     responses, :mod:`agents.scripted`), ``lift`` and ``lift-limited`` (LiftOperator, alone or
     behind the load-chart limiter, :class:`~agents.scripted.LoadChartLimiter`), ``lift-sequenced``
-    (:class:`~agents.scripted.SequencedLiftOperator`, its boom motions in a radius-safe order), ``lift-limited-v0``
+    (:class:`~agents.scripted.SequencedLiftOperator`, its boom motions in a radius-safe order), ``lift-guarded``
+    (lift-sequenced behind :class:`~agents.scripted.TiltGuard`: the load lowered once tilting 3 deg),
+    ``lift-limited-v0``
     (behind the v0 limiter on the dynamic stability margin, :class:`~agents.scripted.LoadMomentLimiter`,
     for comparisons); ``oracle`` (the oracle's best action sequences played back per scenario,
     :mod:`agents.oracle`: evaluate.py loads them); anything ending in ``.zip`` or naming a file is an SB3 model (a
@@ -192,6 +201,8 @@ def make_policy(name_or_path: str, env: Any, **kw):
         return SCRIPTED[name](env, **kw)
     if name == "lift-limited":
         return LoadChartLimiter(LiftOperator(env), env, **kw)
+    if name == "lift-guarded":
+        return TiltGuard(SequencedLiftOperator(env), env, **kw)
     if name == "lift-limited-v0":
         return LoadMomentLimiter(LiftOperator(env), env, **kw)
     if name == "oracle":  # the oracle's best sequences, played back (agents.oracle; evaluate.py)

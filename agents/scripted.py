@@ -688,6 +688,60 @@ class LoadChartLimiter(_Limiter):
         return a
 
 
+class TiltGuard(_Limiter):
+    """Wraps an operator and, once the base tilt exceeds ``threshold_deg`` (latched for the rest
+    of the episode), closes every valve and sets the ``levers`` ({valve index: level}; by default
+    the winch full out, ``{3: -1.0}``): the load goes down, to the ground where it is near it, as
+    an operator sets a load down when the crane starts to tip. That gives the lift up (no
+    success) to keep the crane. ``triggered`` says, per batch row, whether it has acted.
+
+    ``lift-guarded`` is :class:`SequencedLiftOperator` behind it at 3 deg: tuned on the
+    model-selection seeds 10000-10299 only (``python evaluate.py --env CraneLift-v1 --policies
+    lift-sequenced,lift-guarded --episodes 300 --seed0 10000``): 0.7 % overturns and 87.7 %
+    success, against lift-sequenced's 3.0 % and 93.7 %. Lowering at 2, 4, 5 and 8 deg gave 0.7 /
+    1.0 / 1.7 / 2.0 % overturns and 85.3 / 89.3 / 91.3 / 92.3 % success; at 5 deg, stopping gave
+    2.3 %, boom up with telescope in 2.7 %, and that with lowering 2.0 %, each at 91.3 %. The
+    trade-off is the guard's: the tilt does not tell a failing support from a lift that rocks the
+    crane and settles (successful lifts of lift-sequenced rock the base by up to 8 deg).
+    """
+
+    def __init__(
+        self,
+        operator: Any,
+        env_or_structure: Any = None,
+        scales: Any = None,
+        threshold_deg: float = 3.0,
+        levers: dict[int, float] | None = None,
+        **kw,
+    ):
+        super().__init__(operator, env_or_structure, scales, **kw)
+        if not 0.0 < threshold_deg < 90.0:
+            raise ValueError(f"threshold_deg must be in (0, 90), got {threshold_deg!r}")
+        levers = {3: -1.0} if levers is None else dict(levers)
+        for j, v in levers.items():
+            if j not in (0, 1, 2, 3) or not (math.isfinite(v) and -1.0 <= v <= 1.0):
+                raise ValueError(f"levers must map valve indices 0-3 to levels in [-1, 1], got {levers!r}")
+        self.threshold = math.radians(threshold_deg)
+        self.levers = levers
+
+    def triggered(self) -> list[bool]:
+        return [bool(m.get("triggered")) for m in self._memory]
+
+    def _act(self, obs, memory):
+        a = self._inner.copy()
+        tilt = self.obs.tilt(obs)
+        self.blocked = []
+        for i, m in enumerate(memory):
+            if tilt[i] > self.threshold:
+                m["triggered"] = True
+            if m.get("triggered"):
+                a[i, :4] = 0.0
+                for j, v in self.levers.items():
+                    a[i, j] = v
+            self.blocked.append(bool(m.get("triggered")))
+        return a
+
+
 #: scripted policies by name (make_policy)
 SCRIPTED = {
     "no-action": NoAction,

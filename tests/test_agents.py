@@ -237,6 +237,48 @@ def test_lift_sequenced_saves_a_scenario_the_stock_lift_operator_overturns_on_it
     assert out["lift-sequenced"][2] < out["lift"][2] - 0.1
 
 
+def test_tilt_guard_lowers_the_load_once_tilting_and_latches():
+    """TiltGuard passes its operator's action until the tilt exceeds its threshold, then closes
+    every valve but the winch, full out, for the rest of the episode; bad settings are refused."""
+    from agents.scripted import TiltGuard
+
+    env = gym.make("CraneLift-v1")
+    obs, _ = env.reset(seed=10_026)
+    st = env.unwrapped.observation_structure
+    inner = make_policy("lift-sequenced", env)
+    guard = TiltGuard(make_policy("lift-sequenced", env), env, threshold_deg=3.0)
+    np.testing.assert_array_equal(guard.predict(obs)[0], inner.predict(obs)[0])
+    tipped = obs.copy()
+    tipped[st["base_roll"]] = 0.06 / 0.2  # 0.06 rad = 3.4 deg
+    np.testing.assert_array_equal(guard.predict(tipped)[0], [0.0, 0.0, 0.0, -1.0])
+    np.testing.assert_array_equal(guard.predict(obs)[0], [0.0, 0.0, 0.0, -1.0])  # latched
+    assert guard.triggered() == [True]
+    guard.reset()
+    np.testing.assert_array_equal(guard.predict(obs)[0], inner.predict(obs)[0])
+    for bad in ({"threshold_deg": 0.0}, {"levers": {4: 1.0}}, {"levers": {3: -2.0}}):
+        with pytest.raises(ValueError):
+            TiltGuard(inner, env, **bad)
+
+
+def test_lift_guarded_keeps_the_crane_where_lift_sequenced_overturns_after_a_ground_failure():
+    """Model-selection seed 10026: the ground fails under the loaded outrigger during the lift;
+    lift-sequenced lifts on and overturns, lift-guarded lowers the load at 3 deg of tilt and
+    the crane stays upright (without reaching the target)."""
+    env = gym.make("CraneLift-v1")
+    out = {}
+    for name in ("lift-sequenced", "lift-guarded"):
+        obs, _ = env.reset(seed=10_026)
+        assert env.unwrapped.scenario.failure_support >= 0
+        op = make_policy(name, env)
+        for _ in range(600):
+            obs, _, term, trunc, info = env.step(op.predict(obs)[0])
+            if term or trunc:
+                break
+        out[name] = (info["overturned"], info["ground_failed"])
+    assert out["lift-sequenced"] == (True, True)
+    assert out["lift-guarded"] == (False, True) and op.triggered() == [True]
+
+
 def test_lift_operator_rejects_bad_parameters():
     from agents import LiftOperator
 
