@@ -25,6 +25,7 @@ Run from the repository root::
 
     python benchmarks/check_lift_failures.py 20013 20044                         # seeds
     python benchmarks/check_lift_failures.py --overturned out/evaluate/CraneLift-v1/episodes.csv
+    python benchmarks/check_lift_failures.py --overturned set1/episodes.csv --overturned set2/episodes.csv
     python benchmarks/check_lift_failures.py --no-cem ...                        # the families only
 
 ``--overturned`` takes the seeds where the policy overturned after a ground failure in an
@@ -149,12 +150,18 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("seeds", nargs="*", type=int, help="scenario seeds (CraneLift-v1)")
     ap.add_argument("--policy", default="lift-sequenced", help="the base operator (a make_policy name)")
-    ap.add_argument("--overturned", metavar="EPISODES_CSV", help="the failure overturns of --policy in this file")
+    ap.add_argument(
+        "--overturned",
+        metavar="EPISODES_CSV",
+        action="append",
+        default=[],
+        help="the failure overturns of --policy in this file (repeatable)",
+    )
     ap.add_argument("--no-cem", action="store_true", help="the response families only")
     args = ap.parse_args(argv)
     seeds = list(args.seeds)
-    if args.overturned:
-        with open(args.overturned) as f:
+    for path in args.overturned:
+        with open(path) as f:
             for r in csv.DictReader(f):
                 yes = ("1", "True")
                 if r["policy"] == args.policy and r["overturned"] in yes and r["ground_failed"] in yes:
