@@ -536,20 +536,26 @@ def run_oracle(
                 flush=True,
             )
 
-    if todo:
-        if workers <= 1 or len(todo) == 1:
-            for s in todo:
-                done(solve(env_id, s, env_kwargs, settings))
-        else:
-            ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx) as ex:
-                futs = [ex.submit(solve, env_id, s, env_kwargs, settings) for s in todo]
-                for f in as_completed(futs):
-                    done(f.result())
+    solve_seeds(solve, env_id, todo, (env_kwargs, settings), workers, done)
     out = [records[s] for s in seeds]
     if folder is not None and seeds:
         _write_json(os.path.join(folder, f"set_{seeds[0]}-{seeds[-1]}.json"), {"seeds": seeds, **summary(out)})
     return out
+
+
+def solve_seeds(fn, env_id: str, seeds: list[int], args: tuple, workers: int, done) -> None:
+    """``done(fn(env_id, seed, *args))`` for every seed: in this process, or in ``workers``
+    processes (spawn, as :mod:`agents.evaluation`) in the order they finish."""
+    if not seeds:
+        return
+    if workers <= 1 or len(seeds) == 1:
+        for s in seeds:
+            done(fn(env_id, s, *args))
+        return
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(min(workers, len(seeds)), mp_context=ctx) as ex:
+        for f in as_completed([ex.submit(fn, env_id, s, *args) for s in seeds]):
+            done(f.result())
 
 
 def summary(records: list[dict]) -> dict:

@@ -33,11 +33,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import multiprocessing
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
 import numpy as np
@@ -52,6 +50,7 @@ from agents.oracle import (
     _write_json,
     code_hash,
     rollout,
+    solve_seeds,
 )
 
 #: tilt triggers, deg (armed from the failure time on)
@@ -209,16 +208,7 @@ def run_reactive(
         if progress and rec["base_class"] == CLASS_NAMES[OVERTURNED]:
             print(f"  seed {rec['seed']}: {rec['class']} ({rec['best']}), {rec['rollouts']} rollouts", flush=True)
 
-    todo = [s for s in seeds if s not in records]
-    if todo:
-        if workers <= 1 or len(todo) == 1:
-            for s in todo:
-                done(solve(env_id, s, env_kwargs, base))
-        else:
-            ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx) as ex:
-                for f in as_completed([ex.submit(solve, env_id, s, env_kwargs, base) for s in todo]):
-                    done(f.result())
+    solve_seeds(solve, env_id, [s for s in seeds if s not in records], (env_kwargs, base), workers, done)
     return [records[s] for s in seeds]
 
 

@@ -29,7 +29,7 @@ Run from the repository root::
     python benchmarks/check_lift_failures.py --no-cem ...                        # the families only
 
 ``--overturned`` takes the seeds where the policy overturned after a ground failure in an
-``evaluate.py`` episodes file. About 30-60 s of one core a scenario with the CEM.
+``evaluate.py`` episodes file. 25-75 s of one core a scenario with the CEM (224 rollouts at most).
 """
 
 from __future__ import annotations
