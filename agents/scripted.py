@@ -268,14 +268,15 @@ class LiftOperator(ScriptedOperator):
     0.14 m beyond the kinematic 1.51 m of the reference crane, and ``radius_bias`` keeps that
     tuning; 0 is the kinematic radius.
 
-    Measured with ``python evaluate.py --env CraneLift-v0`` (200 scenarios, seeds
-    20000-20199): 92.0 % success and 6.5 % overturns alone, 56.0 % and 6.0 % behind the
-    v0 load-moment limiter (:class:`LoadMomentLimiter`, now ``lift-limited-v0``, which blocks
-    hoisting, luffing down and slewing while the dynamic margin dips). It was developed on
-    seeds 20000-20039 and 30000-30059; on seeds 40000-40199, which it never saw, 86.0 % /
-    13.0 % alone and 61.5 % / 5.5 % limited (v0). Its overturns mostly
-    come in scenarios with a ground failure (10 of 13 on seeds 20000-20199), to which it does
-    not respond (the tilt responses and the limiter are the safety layers).
+    Measured on the present physics with ``python evaluate.py --env CraneLift-v0 --policies
+    lift,lift-limited-v0 [--seed0 40000]`` (200 scenarios, seeds 20000-20199): 93.5 % success
+    and 5.0 % overturns alone, 59.5 % and 5.5 % behind the v0 load-moment limiter
+    (:class:`LoadMomentLimiter`, ``lift-limited-v0``, which blocks hoisting, luffing down and
+    slewing while the dynamic margin dips). It was developed on seeds 20000-20039 and
+    30000-30059; on seeds 40000-40199, which it never saw, 87.0 % / 12.0 % alone and 60.5 % /
+    5.0 % limited (v0). Its overturns mostly come in scenarios with a ground failure (7 of 10 on
+    seeds 20000-20199), to which it does not respond (the tilt responses, the limiters and
+    :class:`TiltGuard` are the safety layers). CraneLift-v1's figures are in the README.
     """
 
     #: full-valve joint speeds measured on the reference crane, rad/s, rad/s, m/s, m/s (scaled
