@@ -121,7 +121,8 @@ class FamilyResponse(TiltResponse):
     operator) until the tilt exceeds ``threshold_deg`` or the simulation time reaches
     ``trigger_time`` (s, the env's clock: ``t0`` at the first observation, ``dt`` a step),
     whichever comes first; from then on every valve is closed except ``levers`` ({valve index:
-    level}) and the payload is released when ``release``."""
+    level}) and the payload is released when ``release``. ``armed_time`` (s, the env's clock):
+    the tilt trigger counts only from then on (:mod:`agents.reactive`; default always)."""
 
     def __init__(
         self,
@@ -132,6 +133,7 @@ class FamilyResponse(TiltResponse):
         release: bool = False,
         base: Any = None,
         name: str = "",
+        armed_time: float = -math.inf,
     ):
         super().__init__(env, threshold_deg=threshold_deg if threshold_deg is not None else 45.0)
         if threshold_deg is None:
@@ -143,6 +145,7 @@ class FamilyResponse(TiltResponse):
         self.release = bool(release)
         self.base = base
         self.name = name
+        self.armed_time = float(armed_time)
         self.dt = float(getattr(self.obs.env, "dt", 0.1))
         self.t0 = 0.0
 
@@ -160,7 +163,8 @@ class FamilyResponse(TiltResponse):
         for i, m in enumerate(memory):
             k = m.get("k", 0)
             m["k"] = k + 1
-            if tilt[i] > self.threshold or self.t0 + k * self.dt >= self.trigger_time - 1e-9:
+            t = self.t0 + k * self.dt
+            if (tilt[i] > self.threshold and t >= self.armed_time - 1e-9) or t >= self.trigger_time - 1e-9:
                 m["triggered"] = True
             if m.get("triggered"):
                 a[i, :4] = 0.0

@@ -71,25 +71,14 @@ RESPONSES: tuple[tuple[str, dict[int, float]], ...] = (
 
 
 class ReactiveResponse(FamilyResponse):
-    """:class:`agents.oracle.FamilyResponse` whose tilt trigger is armed only from
-    ``armed_time`` (s, the env's clock) on: before it the base operator acts whatever the tilt."""
+    """:class:`agents.oracle.FamilyResponse` without the release, its tilt trigger armed only
+    from ``armed_time`` (s, the env's clock) on: before it the base operator acts whatever the
+    tilt."""
 
     def __init__(
         self, env: Any, threshold_deg=None, trigger_time=None, levers=None, base=None, name="", armed_time=0.0
     ):
-        super().__init__(env, threshold_deg, trigger_time, levers, False, base=base, name=name)
-        self.armed_time = float(armed_time)
-
-    def _act(self, obs, memory):
-        # the tilt threshold applies once armed: until then it is infinite
-        threshold = self.threshold
-        k = memory[0].get("k", 0) if memory else 0
-        if self.t0 + k * self.dt < self.armed_time - 1e-9:
-            self.threshold = math.inf
-        try:
-            return super()._act(obs, memory)
-        finally:
-            self.threshold = threshold
+        super().__init__(env, threshold_deg, trigger_time, levers, False, base=base, name=name, armed_time=armed_time)
 
 
 def candidates(env: Any, sc: Any, base: str) -> list[tuple[str, bool, Any]]:
