@@ -86,6 +86,13 @@ def policy_label(spec: str) -> str:
 
     if os.path.isdir(spec) and is_rllib_path(spec):  # issue 16: an RLlib checkpoint or run
         return checkpoint_label(resolve_checkpoint(spec))
+    from agents.gate import is_gate_path
+
+    if is_gate_path(spec):  # a learned abort gate's folder (agents.gate)
+        folder = os.path.abspath(spec)
+        if os.path.dirname(folder) == os.path.abspath(PRETRAINED_DIR):
+            return "pretrained"
+        return f"{os.path.basename(folder)}:gate"
 
     path = os.path.abspath(resolve_model(spec)) if os.path.isdir(spec) else os.path.abspath(spec)
     folder, name = os.path.split(path)
@@ -104,6 +111,7 @@ def parse_policies(text: str, which: str = "best") -> list[tuple[str, str]]:
     """``(label, spec)`` per comma-separated entry (``LABEL=SPEC`` or ``SPEC``); a run folder
     becomes its best or final model (an ``--engine rllib`` run its best or final checkpoint);
     labels made unique."""
+    from agents.gate import is_gate_path
     from agents.policies import resolve_model
     from agents.rllib_policy import is_rllib_path, resolve_checkpoint
 
@@ -113,7 +121,7 @@ def parse_policies(text: str, which: str = "best") -> list[tuple[str, str]]:
             continue
         label, spec = item.split("=", 1) if "=" in item and not os.path.exists(item) else (None, item)
         spec = spec.strip()
-        if os.path.isdir(spec):
+        if os.path.isdir(spec) and not is_gate_path(spec):  # a gate's folder is the policy itself
             spec = resolve_checkpoint(spec, which) if is_rllib_path(spec) else resolve_model(spec, which)
         label = (label or "").strip() or policy_label(spec)
         seen[label] = seen.get(label, 0) + 1

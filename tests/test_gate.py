@@ -1,0 +1,222 @@
+"""The learned abort gate (agents.gate): its classifier, features, labels, threshold search and
+the closed-loop policy, on constructed inputs and on the env."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import crane_env  # noqa: F401
+from agents.gate import (
+    AbortGate,
+    GateNet,
+    _force_indices,
+    choose,
+    dataset,
+    episode,
+    feature_names,
+    first_triggers,
+    fit,
+    gate_features,
+    labels,
+    load_gate,
+    save_gate,
+)
+from agents.policies import make_policy
+from crane_env.physics.model import SUPPORT_NAMES
+
+
+@pytest.fixture(scope="module")
+def env():
+    return gym.make("CraneLift-v1")
+
+
+def _least_ratio_net(n_features: int, gain: float = 40.0, cut: float = 0.5, column: int = -1) -> GateNet:
+    """p > 0.5 exactly where feature ``column`` (by default the last, the least loaded-outrigger
+    force ratio) is below ``cut``: a hand-set gate that fires when an outrigger loses a share
+    of its start force."""
+    w = np.zeros((1, n_features))
+    w[0, column] = -gain
+    return GateNet(np.zeros(n_features), np.ones(n_features), (w,), (np.array([gain * cut]),))
+
+
+def test_gate_net_validates_and_gives_probabilities():
+    net = _least_ratio_net(5)
+    p = net.probability(np.array([[0, 0, 0, 0, 0.0], [0, 0, 0, 0, 1.0], [0, 0, 0, 0, 1e9]]))
+    assert p[0] > 0.99 and p[1] < 0.01 and p[2] == pytest.approx(0.0, abs=1e-20)
+    assert np.all((p >= 0.0) & (p <= 1.0))
+    with pytest.raises(ValueError, match="std"):
+        GateNet(np.zeros(3), np.zeros(3), (np.zeros((1, 3)),), (np.zeros(1),))
+    with pytest.raises(ValueError, match="chain"):
+        GateNet(np.zeros(3), np.ones(3), (np.zeros((1, 4)),), (np.zeros(1),))
+    with pytest.raises(ValueError, match="one output"):
+        GateNet(np.zeros(3), np.ones(3), (np.zeros((2, 3)),), (np.zeros(2),))
+
+
+def test_gate_features_compare_the_forces_with_the_episode_start(env):
+    st = env.unwrapped.observation_structure
+    forces = _force_indices(st)
+    obs0, _ = env.reset(seed=3)
+    f = gate_features(obs0[None], obs0[None], forces)
+    names = feature_names(st)
+    assert f.shape == (1, len(st) + 13) and len(names) == f.shape[1]
+    np.testing.assert_array_equal(f[0, : len(st)], obs0)
+    np.testing.assert_array_equal(f[0, len(st) : len(st) + 8], 0.0)  # no change of force yet
+    loaded = obs0[forces[:4]] > 0.05
+    np.testing.assert_allclose(f[0, len(st) + 8 : len(st) + 12][loaded], 1.0)
+    assert f[0, -1] == pytest.approx(1.0)
+    o = obs0.copy()
+    i = int(forces[int(np.argmax(obs0[forces[:4]]))])
+    o[i] = 0.25 * obs0[i]  # the most loaded outrigger keeps a quarter of its force
+    g = gate_features(o[None], obs0[None], forces)
+    assert g[0, names.index("min_ratio_loaded_outrigger")] == pytest.approx(0.25)
+    assert g[0, len(st) + list(forces).index(i)] == pytest.approx(-0.75 * obs0[i], rel=1e-6)
+
+
+def _rec(t, failure_time, overturned, success, force=None, tilt=None):
+    n = len(t)
+    obs = np.zeros((n, 8), np.float32)
+    obs[:, 0] = 1.0 if force is None else force  # support 0's force, the failing one
+    return {
+        "time": np.asarray(t, float),
+        "obs": obs,
+        "tilt_deg": np.zeros(n) if tilt is None else np.asarray(tilt, float),
+        "failure_time": failure_time,
+        "failure_support": 0 if math.isfinite(failure_time) else -1,
+        "overturned": overturned,
+        "success": success,
+    }
+
+
+def test_labels_mark_the_steps_of_an_overturn_once_the_failure_shows():
+    t = np.arange(0.0, 10.01, 0.1)
+    forces = np.arange(8)
+    # the failing support's force halves 0.5 s after the failure at 4 s: positives from there
+    force = np.where(t < 4.45, 1.0, 0.3)
+    y, w = labels(_rec(t, 4.0, True, False, force=force), forces)
+    assert np.array_equal(y, (t >= 4.45).astype(float)) and np.array_equal(w, y)
+    # or the tilt passes 1 deg first (the steps between the failure and then are left out)
+    tilt = np.where(t < 4.25, 0.2, 3.0)
+    y, w = labels(_rec(t, 4.0, True, False, force=force, tilt=tilt), forces)
+    assert np.array_equal(y, (t >= 4.25).astype(float)) and np.array_equal(w, y)
+    # a tilt before the failure does not count
+    tilt = np.where(t < 2.0, 0.2, 3.0)
+    y, _ = labels(_rec(t, 4.0, True, False, force=force, tilt=tilt), forces)
+    assert y[t < 3.95].sum() == 0 and y[t >= 4.0].all()
+    y, w = labels(_rec(t, math.inf, True, False), forces)  # no failure: the last ALARM_WINDOW_S
+    assert y.sum() == np.sum(t >= t[-1] - 3.0 - 1e-9) and np.array_equal(w, y)
+    y, w = labels(_rec(t, 4.0, False, True), forces)
+    assert not y.any() and np.all(w == 1.0)
+    y, w = labels(_rec(t, 4.0, False, False), forces)
+    assert not w.any()
+
+
+def test_choose_weighs_an_overturn_as_the_task_does():
+    rows = [
+        {"threshold": 0.5, "overturned": 1, "success": 250},
+        {"threshold": 0.9, "overturned": 1, "success": 270},
+        {"threshold": 0.99, "overturned": 2, "success": 272},
+        {"threshold": 0.999, "overturned": 6, "success": 280},
+    ]
+    # 0.9, 0.99 and 0.999 tie (two lifts pay for an overturn): the fewest overturns
+    assert choose(rows, 50.0, 100.0)["threshold"] == 0.9
+    assert choose(rows, 50.0, 10.0)["threshold"] == 0.999
+    assert choose(rows, 1.0, 1000.0)["threshold"] == 0.9
+    with pytest.raises(ValueError, match="positive"):
+        choose(rows, 0.0, 100.0)
+
+
+def test_abort_gate_latches_and_lowers_the_load(env):
+    st = env.unwrapped.observation_structure
+    forces = _force_indices(st)
+    gate = AbortGate(make_policy("lift-sequenced", env), env, net=_least_ratio_net(len(st) + 13), threshold=0.5)
+    obs0, _ = env.reset(seed=3)
+    a, _ = gate.predict(obs0)
+    assert gate.triggered() == [False]
+    o = obs0.copy()
+    i = int(forces[int(np.argmax(obs0[forces[:4]]))])
+    o[i] = 0.0
+    a, _ = gate.predict(o)
+    assert gate.triggered() == [True]
+    np.testing.assert_array_equal(a[:4], [0.0, 0.0, 0.0, -1.0])
+    a, _ = gate.predict(obs0)  # latched
+    np.testing.assert_array_equal(a[:4], [0.0, 0.0, 0.0, -1.0])
+    gate.predict(obs0[None], episode_start=np.array([True]))
+    assert gate.triggered() == [False]
+    with pytest.raises(ValueError, match="features"):
+        AbortGate(make_policy("lift-sequenced", env), env, net=_least_ratio_net(4), threshold=0.5)
+    with pytest.raises(ValueError, match="threshold"):
+        AbortGate(make_policy("lift-sequenced", env), env, net=_least_ratio_net(len(st) + 13), threshold=1.0)
+    with pytest.raises(ValueError, match="GateNet"):
+        AbortGate(make_policy("lift-sequenced", env), env, net=None)
+
+
+def test_gate_replay_gives_the_closed_loop_outcome_and_saves_a_failure_overturn(env, tmp_path):
+    """Seed 10026 (lift-sequenced overturns after the ground fails): the hand-set gate fires
+    where the failing outrigger is down to a tenth of its start force; the trigger found on the base operator's
+    record and the episode aborted there equal the closed-loop gate, loaded from its folder
+    through make_policy, step for step, and the crane stays upright."""
+    st = env.unwrapped.observation_structure
+    forces = _force_indices(st)
+    env.reset(seed=10_026)
+    failed = env.unwrapped.scenario.failure_support
+    assert 0 <= failed < 4
+    column = feature_names(st).index(f"ratio_force_{SUPPORT_NAMES[failed]}")
+    net = _least_ratio_net(len(st) + 13, cut=0.1, column=column)
+    base = episode("CraneLift-v1", 10_026, {}, "lift-sequenced")
+    assert base["overturned"] and math.isfinite(base["failure_time"])
+    (k,) = first_triggers(net, [base], forces, 0.5)
+    assert k > 0 and base["time"][k] >= base["failure_time"]
+    aborted = episode("CraneLift-v1", 10_026, {}, "lift-sequenced", abort_step=k)
+    np.testing.assert_array_equal(aborted["obs"][: k + 1], base["obs"][: k + 1])
+    save_gate(str(tmp_path), net, {"base": "lift-sequenced", "threshold": 0.5, "levers": {"3": -1.0}})
+    gate = make_policy(str(tmp_path), env)
+    assert isinstance(gate, AbortGate) and load_gate(str(tmp_path), env, threshold=0.7).threshold == 0.7
+    obs, _ = env.reset(seed=10_026)
+    seen = [obs]
+    while True:
+        obs, _, term, trunc, info = env.step(gate.predict(obs)[0])
+        seen.append(obs)
+        if term or trunc:
+            break
+    np.testing.assert_array_equal(np.asarray(seen), aborted["obs"])
+    assert not aborted["overturned"] and not info["overturned"] and gate.triggered() == [True]
+
+
+def test_fit_separates_a_learnable_rule():
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(4000, 3))
+    y = (x[:, 0] + 0.5 * x[:, 1] > 1.0).astype(float)
+    net = fit(x, y, seed=0, hidden=(8,), epochs=60, lr=1.0e-2)
+    hit = net.probability(x) > 0.5
+    pos = y > 0.5
+    # balanced accuracy (the positives are weighted by the class ratio, so p = 0.5 balances them)
+    assert 0.5 * (np.mean(hit[pos]) + np.mean(~hit[~pos])) > 0.95
+    with pytest.raises(ValueError, match="both classes"):
+        fit(x, np.zeros(len(x)))
+
+
+def test_dataset_needs_labelled_steps(env):
+    forces = _force_indices(env.unwrapped.observation_structure)
+    rec = _rec(np.arange(3) * 0.1, math.inf, False, False)
+    with pytest.raises(ValueError, match="no labelled"):
+        dataset([rec], forces)
+
+
+def test_evaluate_takes_a_gate_folder_as_the_policy(env, tmp_path):
+    from agents.evaluation import parse_policies, policy_label
+
+    st = env.unwrapped.observation_structure
+    folder = tmp_path / "my_gate"
+    save_gate(
+        str(folder), _least_ratio_net(len(st) + 13), {"base": "lift-sequenced", "threshold": 0.5, "levers": {"3": -1.0}}
+    )
+    assert parse_policies(f"lift-guarded,{folder}") == [("lift-guarded", "lift-guarded"), ("my_gate:gate", str(folder))]
+    assert policy_label(str(folder)) == "my_gate:gate"
+    meta = folder / "gate.json"
+    meta.write_text(meta.read_text().replace('"format": 1', '"format": 99'))
+    with pytest.raises(ValueError, match="format"):
+        load_gate(str(folder), env)
