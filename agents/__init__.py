@@ -2,6 +2,8 @@
 
 - :mod:`agents.scripted`: the paper's tilt responses, the lift operators, the load-moment
   limiters (the load-chart one, and v0 on the dynamic stability margin) and the tilt guard;
+- :mod:`agents.gate`: a learned abort gate over a scripted lift operator (when to give a lift
+  up: a classifier on the observation and the support forces, :class:`AbortGate`);
 - :mod:`agents.oracle` (the privileged upper bound per scenario), :mod:`agents.reactive` (the
   best reaction to a ground failure), :mod:`agents.demonstrations` (their saves as pairs);
 - :mod:`agents.policies`: ``make_policy(name_or_path, env)`` (a name, a model ``.zip`` or a
@@ -42,4 +44,15 @@ __all__ = [
     "LoadChartLimiter",
     "LoadMomentLimiter",
     "TiltGuard",
+    "AbortGate",
+    "GateNet",
 ]
+
+
+def __getattr__(name: str):
+    # agents.gate on first use (``python -m agents.gate`` would otherwise find it imported)
+    if name in ("AbortGate", "GateNet"):
+        from agents import gate
+
+        return getattr(gate, name)
+    raise AttributeError(f"module 'agents' has no attribute {name!r}")

@@ -133,12 +133,24 @@ def parse_policies(text: str, which: str = "best") -> list[tuple[str, str]]:
     return out
 
 
+def bundled_policy(env_id: str) -> str | None:
+    """The env's bundled policy: agents/pretrained/<env>/model.zip (an SB3 model), or the folder
+    itself where it holds a learned abort gate (:mod:`agents.gate`); None without one."""
+    from agents.gate import is_gate_path
+
+    folder = os.path.join(PRETRAINED_DIR, env_id)
+    if is_gate_path(folder):
+        return folder
+    model = os.path.join(folder, "model.zip")
+    return model if os.path.exists(model) else None
+
+
 def default_policies(env_id: str) -> str:
-    """The scripted responses for the env and its bundled policy (agents/pretrained/<env>/model.zip)."""
+    """The scripted responses for the env and its bundled policy (:func:`bundled_policy`)."""
     recover = "no-action,stop,drop-load,raise-boom,retract-raise"
     names = recover if "Recover" in env_id else "lift,lift-limited,lift-sequenced,lift-guarded"
-    bundled = os.path.join(PRETRAINED_DIR, env_id, "model.zip")
-    return names + (f",{bundled}" if os.path.exists(bundled) else "")
+    bundled = bundled_policy(env_id)
+    return names + (f",{bundled}" if bundled else "")
 
 
 # ---------------------------------------------------------------------------- episodes
@@ -421,7 +433,8 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=(
             f"scripted policies: {', '.join(POLICY_NAMES)}\n"
             "models: an SB3 .zip (its own normalisation statistics beside it), a train.py run folder\n"
-            "(--which), agents/pretrained/<env>/model.zip; LABEL=POLICY names a column.\n"
+            "(--which), agents/pretrained/<env> (its model.zip, or a learned abort gate's folder, agents.gate);\n"
+            "LABEL=POLICY names a column.\n"
             "results: <out>/<env>/results.csv, results.json, episodes.csv, bars.png, history_seed*.png"
         ),
     )

@@ -25,10 +25,11 @@ Training (:func:`main`; ``python -m agents.gate``):
    a negative; the rest (before the failure of an overturn, episodes neither) is left out;
 3. :func:`fit`: the MLP by weighted logistic loss (torch, Adam), positives weighted by the class
    ratio;
-4. :func:`tune`: the threshold on the model-selection scenarios (seeds 10000-10299, the env's
-   own ranges): the gate's decisions are a function of the base operator's trajectory up to its
-   first trigger, so one base episode per scenario and one episode aborted at that step give
-   the closed-loop outcome of every threshold exactly. The chosen one has the best outcome
+4. :func:`tune`: the threshold on the model-selection scenarios (seeds 10000-11999, the env's
+   own ranges; 2000, since rates near 1 % do not separate on fewer): the gate's decisions are
+   a function of the base operator's trajectory up to its first trigger, so one base episode per
+   scenario and one episode aborted at that step give the closed-loop outcome of every
+   threshold exactly. The chosen one has the best outcome
    score by the task's own one-off reward terms, 50 a success and -100 an overturn on
    CraneLift-v1 (:func:`choose`).
 
@@ -477,7 +478,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--base", default="lift-sequenced", help="the base operator (a make_policy name)")
     p.add_argument("--episodes", type=int, default=3000, help="training scenarios")
     p.add_argument("--seed0", type=int, default=60_000, help="first training scenario seed")
-    p.add_argument("--select-episodes", type=int, default=300, help="model-selection scenarios")
+    p.add_argument("--select-episodes", type=int, default=2000, help="model-selection scenarios")
     p.add_argument("--select-seed0", type=int, default=10_000, help="first model-selection seed")
     p.add_argument("--seed", type=int, default=0, help="the classifier's seed (init, shuffling)")
     p.add_argument("--epochs", type=int, default=15, help="training epochs")
@@ -517,22 +518,13 @@ def main(argv: list[str] | None = None) -> int:
         args.base,
         args.workers,
     )
-    ref = _cached_collect(
-        os.path.join(cache, f"select_{args.select_seed0}_{args.select_episodes}_lift.npz"),
-        env_id,
-        sel_seeds,
-        {},
-        "lift",
-        args.workers,
-    )
     weights = env.unwrapped.weights
     rows = tune(net, sel, forces, env_id, {}, args.base, THRESHOLDS, args.workers)
     best = choose(rows, weights.success, weights.overturn)
     n = len(sel)
     print(f"model selection, seeds {sel_seeds[0]}-{sel_seeds[-1]} (overturn %, success %, triggered):")
-    for name, rs in ((args.base, sel), ("lift", ref)):
-        o, s = 100 * sum(r["overturned"] for r in rs) / n, 100 * sum(r["success"] for r in rs) / n
-        print(f"  {name}: {o:.1f} {s:.1f}")
+    o, s = 100 * sum(r["overturned"] for r in sel) / n, 100 * sum(r["success"] for r in sel) / n
+    print(f"  {args.base}: {o:.1f} {s:.1f}")
     for r in rows:
         mark = " <- chosen" if r is best else ""
         o, s = 100 * r["overturned"] / n, 100 * r["success"] / n
@@ -557,7 +549,6 @@ def main(argv: list[str] | None = None) -> int:
             "seeds": [sel_seeds[0], sel_seeds[-1]],
             "weights": {"success": weights.success, "overturn": weights.overturn},
             "base": {"overturned": sum(r["overturned"] for r in sel), "success": sum(r["success"] for r in sel)},
-            "lift": {"overturned": sum(r["overturned"] for r in ref), "success": sum(r["success"] for r in ref)},
             "rows": rows,
         },
         "code": code_hash(),

@@ -1,6 +1,6 @@
 """Can a response that starts at the ground failure save the lifts that lift-sequenced overturns?
 
-Not a speed benchmark: a check of the analysis in ``agents/pretrained/CraneLift-v1/README.md``
+Not a speed benchmark: a check of the analysis in ``agents/pretrained/CraneLift-v1-residual/README.md``
 (issue 14). The Lift oracle saves every crane of the test sets, but where ``lift-sequenced``
 overturns after a ground failure its save is not to lift at all: a choice made before the
 failure, which needs knowing it in advance. A learned operator cannot know it; what it can do is

@@ -1,6 +1,6 @@
 """Where the scripted lift operator overturns CraneLift-v1 without a ground failure: its path.
 
-Not a speed benchmark: a check of the analysis in ``agents/pretrained/CraneLift-v1/README.md``
+Not a speed benchmark: a check of the analysis in ``agents/pretrained/CraneLift-v1-residual/README.md``
 (issue 14). For each scenario seed it runs the stock lift operator (or ``--policy``, e.g.
 ``lift-sequenced``) and the same operator with one rule added (no boom-down while the telescope
 is more than 0.3 m longer than the target's, or while the boom is below the target's angle) and

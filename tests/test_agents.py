@@ -352,17 +352,19 @@ def test_operators_read_the_crane_from_the_model():
 @pytest.mark.slow
 @pytest.mark.parametrize("env_id", ["CraneRecover-v0", "CraneLift-v0", "CraneRecover-v1", "CraneLift-v1"])
 def test_bundled_policy_loads_and_its_evaluation_is_deterministic(env_id):
-    """agents/pretrained/<env> (PPO + VecNormalize), one per env: loads through make_policy, is
-    among evaluate.py's defaults, and a fixed scenario gives the same actions and return twice."""
+    """agents/pretrained/<env>, one per env (PPO + VecNormalize; on CraneLift-v1 a learned abort
+    gate, agents.gate): loads through make_policy, is among evaluate.py's defaults, and a fixed
+    scenario gives the same actions and return twice."""
     import os
 
     import gymnasium as gym
 
-    from agents.evaluation import PRETRAINED_DIR, default_policies
+    from agents.evaluation import PRETRAINED_DIR, bundled_policy, default_policies
     from agents.policies import make_policy
 
-    path = os.path.join(PRETRAINED_DIR, env_id, "model.zip")
-    assert os.path.exists(path) and path in default_policies(env_id)
+    path = bundled_policy(env_id)
+    want = "" if env_id == "CraneLift-v1" else "model.zip"
+    assert path == os.path.join(PRETRAINED_DIR, env_id, want).rstrip(os.sep) and path in default_policies(env_id)
     env = gym.make(env_id)
     runs = []
     for _ in range(2):
@@ -381,26 +383,46 @@ def test_bundled_policy_loads_and_its_evaluation_is_deterministic(env_id):
     assert np.array_equal(runs[0][0], runs[1][0]) and runs[0][1] == runs[1][1]
 
 
-def test_bundled_lift_v1_operator_is_evaluated_on_the_standard_task():
-    """The bundled CraneLift-v1 operator was trained on a curriculum (a ground failure in every
-    episode, a heavier overturn penalty): its config keeps those as ``train_env_kwargs``, so
-    evaluate.py's default run (the bundle among its policies) uses the standard task, not the
-    curriculum, while the residual base it needs is still read from the config."""
+def test_lift_v1_residual_operator_is_evaluated_on_the_standard_task():
+    """The CraneLift-v1 residual PPO (agents/pretrained/CraneLift-v1-residual, bundled before the
+    abort gate) was trained on a curriculum (a ground failure in every episode, a heavier
+    overturn penalty): its config keeps those as ``train_env_kwargs``, so evaluate.py evaluates
+    it on the standard task, not the curriculum, while the residual base it needs is still read
+    from the config."""
     import os
 
     import yaml
 
-    from agents.evaluation import PRETRAINED_DIR, _run_env_kwargs, default_policies
+    from agents.evaluation import PRETRAINED_DIR, _run_env_kwargs
     from agents.policies import run_config
 
-    path = os.path.join(PRETRAINED_DIR, "CraneLift-v1", "model.zip")
-    assert path in default_policies("CraneLift-v1")
+    path = os.path.join(PRETRAINED_DIR, "CraneLift-v1-residual", "model.zip")
     assert _run_env_kwargs(path, "CraneLift-v1") == {}
     hp = run_config(path, "CraneLift-v1")
     assert hp["residual"]["base"] == "lift" and hp["residual"]["scale"] == 1.0
-    with open(os.path.join(PRETRAINED_DIR, "CraneLift-v1", "config.yml")) as f:
+    with open(os.path.join(PRETRAINED_DIR, "CraneLift-v1-residual", "config.yml")) as f:
         cfg = yaml.safe_load(f)["CraneLift-v1"]
     assert cfg["train_env_kwargs"]["ranges"]["failure_probability"] == 1.0
+
+
+@pytest.mark.slow
+def test_bundled_lift_v1_gate_keeps_failing_lifts_upright_and_finishes_the_guards_lifts():
+    """The bundled CraneLift-v1 abort gate on held-out scenarios (python evaluate.py, seeds
+    20000-21999): on 20094 the ground fails and lift-sequenced overturns, the gate keeps the
+    crane upright; on 20010 and 20014 lift-guarded's 3-deg guard gives the lift up, the gate
+    reaches the target. A retrained or broken bundle that loses this shows here."""
+    import os
+
+    from agents.evaluation import PRETRAINED_DIR, run_episodes
+
+    gate = os.path.join(PRETRAINED_DIR, "CraneLift-v1")
+    seeds = [20094, 20010, 20014]
+    out = {p: run_episodes("CraneLift-v1", p, seeds, 0) for p in (gate, "lift-sequenced", "lift-guarded")}
+    rows = {p: {r["seed"]: r for r in res} for p, res in out.items()}
+    assert rows["lift-sequenced"][20094]["overturned"] and rows["lift-sequenced"][20094]["ground_failed"]
+    assert not rows[gate][20094]["overturned"]
+    for s in (20010, 20014):
+        assert not rows["lift-guarded"][s]["success"] and rows[gate][s]["success"]
 
 
 @pytest.mark.slow
