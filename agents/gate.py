@@ -196,16 +196,7 @@ class AbortGate(TiltGuard):
             obs0[i] = m["obs0"]
         p = self.net.probability(gate_features(obs, obs0, self.forces))
         self.probabilities = p
-        self.blocked = []
-        for i, m in enumerate(memory):
-            if p[i] > self.threshold:
-                m["triggered"] = True
-            if m.get("triggered"):
-                a[i, :4] = 0.0
-                for j, v in self.levers.items():
-                    a[i, j] = v
-            self.blocked.append(bool(m.get("triggered")))
-        return a
+        return self._respond(a, p > self.threshold, memory)
 
 
 def save_gate(folder: str, net: GateNet, meta: dict) -> None:

@@ -729,11 +729,14 @@ class TiltGuard(_Limiter):
         return [bool(m.get("triggered")) for m in self._memory]
 
     def _act(self, obs, memory):
-        a = self._inner.copy()
-        tilt = self.obs.tilt(obs)
+        return self._respond(self._inner.copy(), self.obs.tilt(obs) > self.threshold, memory)
+
+    def _respond(self, a, fire, memory):
+        """Latch the rows whose ``fire`` is set; every valve closed and the levers set in the
+        latched rows of the actions ``a`` (batch, n)."""
         self.blocked = []
         for i, m in enumerate(memory):
-            if tilt[i] > self.threshold:
+            if fire[i]:
                 m["triggered"] = True
             if m.get("triggered"):
                 a[i, :4] = 0.0
