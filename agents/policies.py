@@ -182,20 +182,20 @@ def load_sb3(path: str, env: Any, device: str = "cpu") -> SB3Policy:
 def make_policy(name_or_path: str, env: Any, **kw):
     """A policy with ``predict(obs, state, episode_start, deterministic)`` for ``env``.
 
-        Names: ``no-action``, ``stop``, ``raise-boom``, ``drop-load``, ``retract-raise`` (tilt
-        responses, :mod:`agents.scripted`), ``lift`` and ``lift-limited`` (LiftOperator, alone or
-        behind the load-chart limiter, :class:`~agents.scripted.LoadChartLimiter`), ``lift-sequenced``
-        (:class:`~agents.scripted.SequencedLiftOperator`, its boom motions in a radius-safe order), ``lift-guarded``
-        (lift-sequenced behind :class:`~agents.scripted.TiltGuard`: the load lowered once tilting 3 deg),
-        ``lift-limited-v0``
-        (behind the v0 limiter on the dynamic stability margin, :class:`~agents.scripted.LoadMomentLimiter`,
-        for comparisons); a folder with a ``gate.json`` a learned abort gate over its scripted base
+    Names: ``no-action``, ``stop``, ``raise-boom``, ``drop-load``, ``retract-raise`` (tilt
+    responses, :mod:`agents.scripted`), ``lift`` and ``lift-limited`` (LiftOperator, alone or
+    behind the load-chart limiter, :class:`~agents.scripted.LoadChartLimiter`), ``lift-sequenced``
+    (:class:`~agents.scripted.SequencedLiftOperator`, its boom motions in a radius-safe order), ``lift-guarded``
+    (lift-sequenced behind :class:`~agents.scripted.TiltGuard`: the load lowered once tilting 3 deg),
+    ``lift-limited-v0``
+    (behind the v0 limiter on the dynamic stability margin, :class:`~agents.scripted.LoadMomentLimiter`,
+    for comparisons); a folder with a ``gate.json`` a learned abort gate over its scripted base
     operator (:class:`~agents.gate.AbortGate`); ``oracle`` (the oracle's best action sequences played back per scenario,
-        :mod:`agents.oracle`: evaluate.py loads them); anything ending in ``.zip`` or naming a file is an SB3 model (a
-        residual one, :mod:`agents.residual`, when its run's ``config.yml`` says so), a train.py run
-        folder its best model (else its final one), each with its own normalisation statistics; an
-        RLlib checkpoint or ``train.py --engine rllib`` run folder its RLModule with its observation
-        filter (:mod:`agents.rllib_policy`, loaded without Ray running).
+    :mod:`agents.oracle`: evaluate.py loads them); anything ending in ``.zip`` or naming a file is an SB3 model (a
+    residual one, :mod:`agents.residual`, when its run's ``config.yml`` says so), a train.py run
+    folder its best model (else its final one), each with its own normalisation statistics; an
+    RLlib checkpoint or ``train.py --engine rllib`` run folder its RLModule with its observation
+    filter (:mod:`agents.rllib_policy`, loaded without Ray running).
     """
     name = str(name_or_path)
     if name in SCRIPTED:
