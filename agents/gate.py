@@ -10,9 +10,11 @@ load between the supports.
 
 :class:`AbortGate` runs a base operator (``lift-sequenced``) and, once its classifier's
 probability that the lift is heading for an overturn exceeds ``threshold`` (latched for the
-episode), does what the tilt guard does: every valve closed, the winch full out, the load to the
-ground. The classifier (:class:`GateNet`, a small MLP in numpy) reads :func:`gate_features`: the
-observation, and the support forces against the episode's first observation.
+episode), does what the tilt guard does: every valve closed and a response's levers set
+(``agents.scripted.RESPONSES``: the winch full out, or ``set-down``, the boom down and the
+telescope in as well), the load to the ground. The classifier (:class:`GateNet`, a small MLP
+in numpy) reads :func:`gate_features`: the observation, and the support forces against the
+episode's first observation.
 
 Training (:func:`main`; ``python -m agents.gate``):
 
@@ -29,11 +31,11 @@ Training (:func:`main`; ``python -m agents.gate``):
    own ranges; 2000, since rates near 1 % do not separate on fewer): the gate's decisions are
    a function of the base operator's trajectory up to its first trigger, so one base episode per
    scenario and one episode aborted at that step give the closed-loop outcome of every
-   threshold exactly. The chosen one has the best outcome
-   score by the task's own one-off reward terms, 50 a success and -100 an overturn on
-   CraneLift-v1 (:func:`choose`).
+   threshold exactly, for each response tried (``--responses``). The chosen (response,
+   threshold) has the best outcome score by the task's own one-off reward terms, 50 a success
+   and -100 an overturn on CraneLift-v1 (:func:`choose`).
 
-The run folder holds ``gate.npz`` (the net) and ``gate.json`` (threshold, base, levers,
+The run folder holds ``gate.npz`` (the net) and ``gate.json`` (threshold, base, response, levers,
 features, the training recipe, the selection table); :func:`agents.policies.make_policy` loads
 it from the folder's path.
 """
@@ -51,7 +53,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.scripted import TiltGuard
+from agents.scripted import RESPONSES, WINCH_OUT, TiltGuard
 
 #: the gate's format (gate.json's ``format``)
 GATE_FORMAT = 1
@@ -64,7 +66,7 @@ ALARM_WINDOW_S = 3.0
 VISIBLE_FORCE_SHARE = 0.5
 VISIBLE_TILT_DEG = 1.0
 #: the thresholds :func:`tune` tries
-THRESHOLDS = (0.5, 0.8, 0.9, 0.95, 0.98, 0.99, 0.993, 0.995, 0.997, 0.998, 0.999)
+THRESHOLDS = (0.5, 0.8, 0.9, 0.95, 0.98, 0.99, 0.993, 0.995, 0.997, 0.998, 0.999, 0.9995, 0.9998, 0.9999)
 #: a support counts as loaded at the start above this force (scaled observation units: 0.25 machine
 #: weights a unit, so about 1 % of the machine weight)
 LOADED_AT_START = 0.05
@@ -246,7 +248,7 @@ def episode(env_id: str, seed: int, env_kwargs: dict | None, base: str, abort_st
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         pol = make_policy(base, u)
-    levers = {3: -1.0} if levers is None else levers
+    levers = WINCH_OUT if levers is None else levers
     obs, info = env.reset(seed=seed)
     sc = info["scenario"]
     pol.reset()
@@ -395,11 +397,14 @@ def tune(
     base: str,
     thresholds=THRESHOLDS,
     workers: int = 1,
+    levers: dict[int, float] | None = None,
 ) -> list[dict]:
     """The closed-loop outcome of the gate at every threshold on the scenarios of the base
-    operator's records ``recs`` (module docstring, step 4): rows (threshold, overturned,
-    success, triggered) with counts."""
+    operator's records ``recs`` (module docstring, step 4), its response the ``levers`` (default
+    ``WINCH_OUT``): rows (threshold, overturned, success, triggered) with counts."""
     from agents.oracle import solve_seeds
+
+    levers = dict(WINCH_OUT) if levers is None else dict(levers)
 
     trig = {thr: first_triggers(net, recs, forces, thr) for thr in thresholds}
     jobs = sorted({(r["seed"], k) for ks in trig.values() for r, k in zip(recs, ks, strict=True) if k >= 0})
@@ -412,7 +417,7 @@ def tune(
         for s, k, o, ok in rows:
             res[(s, k)] = (o, ok)
 
-    solve_seeds(_aborted_runs, env_id, sorted(by_seed), (env_kwargs, base, by_seed), workers, done)
+    solve_seeds(_aborted_runs, env_id, sorted(by_seed), (env_kwargs, base, by_seed, levers), workers, done)
     rows = []
     for thr in thresholds:
         over = succ = n_trig = 0
@@ -425,10 +430,10 @@ def tune(
     return rows
 
 
-def _aborted_runs(env_id, seed, env_kwargs, base, by_seed):
+def _aborted_runs(env_id, seed, env_kwargs, base, by_seed, levers):
     rows = []
     for k in by_seed[seed]:
-        r = episode(env_id, seed, env_kwargs, base, abort_step=k)
+        r = episode(env_id, seed, env_kwargs, base, abort_step=k, levers=levers)
         rows.append((seed, k, r["overturned"], r["success"]))
     return rows
 
@@ -473,6 +478,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--select-seed0", type=int, default=10_000, help="first model-selection seed")
     p.add_argument("--seed", type=int, default=0, help="the classifier's seed (init, shuffling)")
     p.add_argument("--epochs", type=int, default=15, help="training epochs")
+    p.add_argument(
+        "--responses",
+        default="winch-out,set-down",
+        help=f"the responses the selection tries beside the thresholds (of {', '.join(RESPONSES)})",
+    )
     p.add_argument("--workers", type=int, default=min(2, cpu_count()), help="worker processes")
     p.add_argument("--cache", default=os.path.join("out", "gate"), help="folder for the episode records")
     p.add_argument("--out", default=os.path.join("runs", "gate"), help="run folder")
@@ -481,6 +491,10 @@ def main(argv: list[str] | None = None) -> int:
         env_id = check_env_id(args.env)
         if min(args.episodes, args.select_episodes, args.workers, args.epochs) < 1:
             raise ValueError("--episodes, --select-episodes, --epochs and --workers must be >= 1")
+        responses = [r.strip() for r in args.responses.split(",") if r.strip()]
+        bad = [r for r in responses if r not in RESPONSES]
+        if bad or not responses:
+            raise ValueError(f"--responses must name some of {', '.join(RESPONSES)}, got {args.responses!r}")
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -510,22 +524,26 @@ def main(argv: list[str] | None = None) -> int:
         args.workers,
     )
     weights = env.unwrapped.weights
-    rows = tune(net, sel, forces, env_id, {}, args.base, THRESHOLDS, args.workers)
+    rows = []
+    for name in responses:
+        for r in tune(net, sel, forces, env_id, {}, args.base, THRESHOLDS, args.workers, RESPONSES[name]):
+            rows.append({"response": name, **r})
     best = choose(rows, weights.success, weights.overturn)
     n = len(sel)
     print(f"model selection, seeds {sel_seeds[0]}-{sel_seeds[-1]} (overturn %, success %, triggered):")
     o, s = 100 * sum(r["overturned"] for r in sel) / n, 100 * sum(r["success"] for r in sel) / n
-    print(f"  {args.base}: {o:.1f} {s:.1f}")
+    print(f"  {args.base}: {o:.2f} {s:.2f}")
     for r in rows:
         mark = " <- chosen" if r is best else ""
         o, s = 100 * r["overturned"] / n, 100 * r["success"] / n
-        print(f"  gate {r['threshold']:g}: {o:.1f} {s:.1f} {r['triggered']}{mark}")
+        print(f"  gate {r['response']} {r['threshold']:g}: {o:.2f} {s:.2f} {r['triggered']}{mark}")
     wall = time.perf_counter() - t0
     meta = {
         "env": env_id,
         "base": args.base,
         "threshold": best["threshold"],
-        "levers": {"3": -1.0},
+        "response": best["response"],
+        "levers": {str(k): v for k, v in RESPONSES[best["response"]].items()},
         "features": feature_names(env.unwrapped.observation_structure),
         "train": {
             "seeds": [train_seeds[0], train_seeds[-1]],

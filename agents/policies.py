@@ -12,6 +12,8 @@ import numpy as np
 
 from agents.scripted import (
     SCRIPTED,
+    SET_DOWN,
+    SET_DOWN_TILT_DEG,
     LiftOperator,
     LoadChartLimiter,
     LoadMomentLimiter,
@@ -20,7 +22,7 @@ from agents.scripted import (
 )
 
 #: every policy name make_policy knows
-POLICY_NAMES = (*SCRIPTED, "lift-limited", "lift-guarded", "lift-limited-v0", "oracle")
+POLICY_NAMES = (*SCRIPTED, "lift-limited", "lift-guarded", "lift-guarded-down", "lift-limited-v0", "oracle")
 ALGOS = ("ppo", "sac", "td3")
 
 
@@ -187,6 +189,7 @@ def make_policy(name_or_path: str, env: Any, **kw):
     behind the load-chart limiter, :class:`~agents.scripted.LoadChartLimiter`), ``lift-sequenced``
     (:class:`~agents.scripted.SequencedLiftOperator`, its boom motions in a radius-safe order), ``lift-guarded``
     (lift-sequenced behind :class:`~agents.scripted.TiltGuard`: the load lowered once tilting 3 deg),
+    ``lift-guarded-down`` (the same guard setting the load down: boom down, telescope in, winch out),
     ``lift-limited-v0``
     (behind the v0 limiter on the dynamic stability margin, :class:`~agents.scripted.LoadMomentLimiter`,
     for comparisons); a folder with a ``gate.json`` a learned abort gate over its scripted base
@@ -203,6 +206,9 @@ def make_policy(name_or_path: str, env: Any, **kw):
     if name == "lift-limited":
         return LoadChartLimiter(LiftOperator(env), env, **kw)
     if name == "lift-guarded":
+        return TiltGuard(SequencedLiftOperator(env), env, **kw)
+    if name == "lift-guarded-down":
+        kw = {"threshold_deg": SET_DOWN_TILT_DEG, "levers": SET_DOWN, **kw}
         return TiltGuard(SequencedLiftOperator(env), env, **kw)
     if name == "lift-limited-v0":
         return LoadMomentLimiter(LiftOperator(env), env, **kw)

@@ -689,12 +689,34 @@ class LoadChartLimiter(_Limiter):
         return a
 
 
+#: the guards' responses ({valve index: level}, every other valve closed): ``winch-out`` pays the
+#: rope out only; ``set-down`` also lowers the boom and pulls the telescope in, which brings the
+#: load to the ground sooner than the winch alone, so its moment leaves the failing support
+#: sooner (lowering the boom lengthens the radius on the way, but the load is down within
+#: seconds). Measured on the model-selection scenarios (seeds 10000-11999, 2,000; the trigger
+#: replayed on lift-sequenced's episodes, ``python benchmarks/check_lift_responses.py --trigger
+#: guard:3``): the tilt guard at 3 deg overturned 36 with winch-out and 9 with set-down; behind
+#: the first learned gate's trigger (``--trigger gate:FOLDER:0.999``), 43 against 13, and 52 with
+#: the boom raised as well as the winch out, 32 with the telescope in and the winch out.
+WINCH_OUT = {3: -1.0}
+SET_DOWN = {1: -1.0, 2: -1.0, 3: -1.0}
+RESPONSES = {"winch-out": WINCH_OUT, "set-down": SET_DOWN}
+#: deg, ``lift-guarded-down``'s trigger: the best of the task's score (50 a success, 100 an
+#: overturn) on the model-selection scenarios. Overturns / successes of the 2,000 at 2, 3, 4, 5, 6,
+#: 8, 10, 12 and 15 deg: 9 / 1734, 9 / 1782, 11 / 1796, 14 / 1812, 15 / 1816, 19 / 1830,
+#: 23 / 1840, 30 / 1846, 49 / 1850 (``python benchmarks/check_lift_responses.py --trigger
+#: guard:D --responses set-down``; lift-sequenced alone 78 / 1854)
+SET_DOWN_TILT_DEG = 10.0
+
+
 class TiltGuard(_Limiter):
     """Wraps an operator and, once the base tilt exceeds ``threshold_deg`` (latched for the rest
     of the episode), closes every valve and sets the ``levers`` ({valve index: level}; by default
-    the winch full out, ``{3: -1.0}``): the load goes down, to the ground where it is near it, as
+    the winch full out, ``WINCH_OUT``): the load goes down, to the ground where it is near it, as
     an operator sets a load down when the crane starts to tip. That gives the lift up (no
     success) to keep the crane. ``triggered`` says, per batch row, whether it has acted.
+    ``lift-guarded-down`` is the same guard with the ``SET_DOWN`` response (the boom down and the
+    telescope in as well) at ``SET_DOWN_TILT_DEG``.
 
     ``lift-guarded`` is :class:`SequencedLiftOperator` behind it at 3 deg: tuned on the
     model-selection seeds 10000-10299 only (``python evaluate.py --env CraneLift-v1 --policies
@@ -718,7 +740,7 @@ class TiltGuard(_Limiter):
         super().__init__(operator, env_or_structure, scales, **kw)
         if not 0.0 < threshold_deg < 90.0:
             raise ValueError(f"threshold_deg must be in (0, 90), got {threshold_deg!r}")
-        levers = {3: -1.0} if levers is None else dict(levers)
+        levers = dict(WINCH_OUT) if levers is None else dict(levers)
         for j, v in levers.items():
             if j not in (0, 1, 2, 3) or not (math.isfinite(v) and -1.0 <= v <= 1.0):
                 raise ValueError(f"levers must map valve indices 0-3 to levels in [-1, 1], got {levers!r}")

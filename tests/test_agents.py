@@ -279,6 +279,36 @@ def test_lift_guarded_keeps_the_crane_where_lift_sequenced_overturns_after_a_gro
     assert out["lift-guarded"] == (False, True) and op.triggered() == [True]
 
 
+def test_lift_guarded_down_sets_the_load_down_where_winching_out_is_too_slow():
+    """Model-selection seeds 10164 (the ground fails under an outrigger) and 10347 (a dynamic
+    tip, no failure): lift-guarded (3 deg, winch out) overturns; lift-guarded-down fires later
+    (10 deg) but lowers the boom and pulls the telescope in as well as paying the rope out, sets
+    the load down sooner and keeps the crane upright, its boom down to its lowest elevation
+    and the telescope in."""
+    from agents.scripted import SET_DOWN, SET_DOWN_TILT_DEG
+
+    env = gym.make("CraneLift-v1")
+    st = env.unwrapped.observation_structure
+    for seed, failed in ((10_164, True), (10_347, False)):
+        out = {}
+        for name in ("lift-guarded", "lift-guarded-down"):
+            obs, _ = env.reset(seed=seed)
+            assert (env.unwrapped.scenario.failure_support >= 0) == failed
+            op = make_policy(name, env)
+            first = None
+            for _ in range(600):
+                obs, _, term, trunc, info = env.step(op.predict(obs)[0])
+                first = obs if first is None and op.triggered() == [True] else first
+                if term or trunc:
+                    break
+            out[name] = info["overturned"]
+            assert op.triggered() == [True]
+        assert out == {"lift-guarded": True, "lift-guarded-down": False}, seed
+        assert op.levers == SET_DOWN and op.threshold == pytest.approx(np.radians(SET_DOWN_TILT_DEG))
+        assert obs[st["boom_elevation"]] < first[st["boom_elevation"]] - 0.5
+        assert obs[st["telescope"]] < first[st["telescope"]] - 0.1
+
+
 def test_lift_operator_rejects_bad_parameters():
     from agents import LiftOperator
 

@@ -26,6 +26,7 @@ from agents.gate import (
     save_gate,
 )
 from agents.policies import make_policy
+from agents.scripted import RESPONSES
 from crane_env.physics.model import SUPPORT_NAMES
 
 
@@ -154,7 +155,8 @@ def test_abort_gate_latches_and_lowers_the_load(env):
         AbortGate(make_policy("lift-sequenced", env), env, net=None)
 
 
-def test_gate_replay_gives_the_closed_loop_outcome_and_saves_a_failure_overturn(env, tmp_path):
+@pytest.mark.parametrize("response", ["winch-out", "set-down"])
+def test_gate_replay_gives_the_closed_loop_outcome_and_saves_a_failure_overturn(env, tmp_path, response):
     """Seed 10026 (lift-sequenced overturns after the ground fails): the hand-set gate fires
     where the failing outrigger is down to a tenth of its start force; the trigger found on the base operator's
     record and the episode aborted there equal the closed-loop gate, loaded from its folder
@@ -170,9 +172,11 @@ def test_gate_replay_gives_the_closed_loop_outcome_and_saves_a_failure_overturn(
     assert base["overturned"] and math.isfinite(base["failure_time"])
     (k,) = first_triggers(net, [base], forces, 0.5)
     assert k > 0 and base["time"][k] >= base["failure_time"]
-    aborted = episode("CraneLift-v1", 10_026, {}, "lift-sequenced", abort_step=k)
+    levers = RESPONSES[response]
+    aborted = episode("CraneLift-v1", 10_026, {}, "lift-sequenced", abort_step=k, levers=levers)
     np.testing.assert_array_equal(aborted["obs"][: k + 1], base["obs"][: k + 1])
-    save_gate(str(tmp_path), net, {"base": "lift-sequenced", "threshold": 0.5, "levers": {"3": -1.0}})
+    meta = {"base": "lift-sequenced", "threshold": 0.5, "levers": {str(j): v for j, v in levers.items()}}
+    save_gate(str(tmp_path), net, meta)
     gate = make_policy(str(tmp_path), env)
     assert isinstance(gate, AbortGate) and load_gate(str(tmp_path), env, threshold=0.7).threshold == 0.7
     obs, _ = env.reset(seed=10_026)
@@ -220,3 +224,10 @@ def test_evaluate_takes_a_gate_folder_as_the_policy(env, tmp_path):
     meta.write_text(meta.read_text().replace('"format": 1', '"format": 99'))
     with pytest.raises(ValueError, match="format"):
         load_gate(str(folder), env)
+
+
+def test_gate_cli_refuses_an_unknown_response(capsys):
+    from agents.gate import main
+
+    assert main(["--responses", "winch-out,jump"]) == 2
+    assert "--responses" in capsys.readouterr().err

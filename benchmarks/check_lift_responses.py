@@ -1,0 +1,120 @@
+"""How each guard response does on the Lift model-selection scenarios, at a given trigger.
+
+Not a speed benchmark: the measurement behind ``agents.scripted.RESPONSES`` and
+``SET_DOWN_TILT_DEG`` (issue 14). ``lift-sequenced``'s episodes on the model-selection scenarios
+(seeds 10000-11999, the env's own ranges: the records ``python -m agents.gate`` caches under
+``out/gate/``, collected here if absent) give, per scenario, the step a trigger first fires; the
+episode is then re-run with every valve closed and the response's levers set from that step on
+(exactly what the latched guard or gate does: its decisions up to the first trigger are a function
+of the base trajectory). Triggers:
+
+- ``guard:DEG``: the tilt guard (the base tilt past DEG);
+- ``gate:FOLDER:THR``: a learned abort gate (``agents.gate``) at threshold THR;
+- ``both:FOLDER:THR:DEG``: whichever fires first.
+
+Responses: names of ``RESPONSES`` or JSON lever maps (``'{"1": -1, "3": -1}'``). It prints, per
+response, the overturns, successes and the task's score (50 a success, 100 an overturn) over the
+scenarios; an untriggered scenario keeps its base outcome. About 40 s per response and 100
+triggered scenarios on two workers.
+
+Run from the repository root::
+
+    python benchmarks/check_lift_responses.py --trigger guard:3 --responses winch-out,set-down
+    python benchmarks/check_lift_responses.py --trigger gate:agents/pretrained/CraneLift-v1:0.999
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+NEVER = 1 << 40
+
+
+def _aborted(env_id, seed, trig, responses):
+    from agents.gate import episode
+
+    out = []
+    for name, levers in responses.items():
+        r = episode(env_id, seed, {}, "lift-sequenced", abort_step=trig[seed], levers=levers)
+        out.append((seed, name, bool(r["overturned"]), bool(r["success"])))
+    return out
+
+
+def triggers(spec: str, recs: list[dict], env) -> list[int]:
+    """The first trigger step per record (NEVER: none) for a ``--trigger`` spec."""
+    from agents.gate import _force_indices, first_triggers, load_gate
+    from agents.scripted import ObservationReader
+
+    kind, *rest = spec.split(":")
+    ks = [NEVER] * len(recs)
+    if kind in ("gate", "both"):
+        folder, thr = rest[0], float(rest[1])
+        gate = load_gate(folder, env)
+        forces = _force_indices(env.observation_structure)
+        ks = [k if k >= 0 else NEVER for k in first_triggers(gate.net, recs, forces, thr)]
+    if kind in ("guard", "both"):
+        deg = float(rest[-1])
+        reader = ObservationReader(env)
+        for i, r in enumerate(recs):
+            hit = np.nonzero(reader.tilt(r["obs"][:-1].astype(np.float64)) > np.radians(deg))[0]
+            if len(hit):
+                ks[i] = min(ks[i], int(hit[0]))
+    if kind not in ("gate", "guard", "both"):
+        raise ValueError(f"--trigger must be guard:DEG, gate:FOLDER:THR or both:FOLDER:THR:DEG, got {spec!r}")
+    return ks
+
+
+def main(argv=None) -> int:
+    import gymnasium as gym
+
+    import crane_env  # noqa: F401
+    from agents.gate import _cached_collect
+    from agents.oracle import solve_seeds
+    from agents.scripted import RESPONSES
+
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--trigger", default="guard:3", help="guard:DEG, gate:FOLDER:THR or both:FOLDER:THR:DEG")
+    p.add_argument("--responses", default=",".join(RESPONSES), help="names of RESPONSES, or ';'-separated JSON maps")
+    p.add_argument("--episodes", type=int, default=2000)
+    p.add_argument("--seed0", type=int, default=10_000)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--cache", default=os.path.join("out", "gate"))
+    args = p.parse_args(argv)
+    env_id = "CraneLift-v1"
+    env = gym.make(env_id).unwrapped
+    if args.responses.lstrip().startswith("{"):
+        responses = {r: {int(k): float(v) for k, v in json.loads(r).items()} for r in args.responses.split(";")}
+    else:
+        responses = {r: RESPONSES[r] for r in args.responses.split(",")}
+    seeds = list(range(args.seed0, args.seed0 + args.episodes))
+    path = os.path.join(args.cache, env_id, f"select_{args.seed0}_{args.episodes}.npz")
+    recs = _cached_collect(path, env_id, seeds, {}, "lift-sequenced", args.workers)
+    ks = triggers(args.trigger, recs, env)
+    trig = {r["seed"]: k for r, k in zip(recs, ks, strict=True) if k < NEVER}
+    rest = [r for r, k in zip(recs, ks, strict=True) if k >= NEVER]
+    o0, s0 = sum(r["overturned"] for r in rest), sum(r["success"] for r in rest)
+    n = len(recs)
+    base_o, base_s = sum(r["overturned"] for r in recs), sum(r["success"] for r in recs)
+    print(f"{env_id}, seeds {seeds[0]}-{seeds[-1]}: lift-sequenced {base_o} overturns, {base_s} successes")
+    print(f"trigger {args.trigger}: fires in {len(trig)}; the others: {o0} overturns, {s0} successes")
+    res: list = []
+    t0 = time.perf_counter()
+    solve_seeds(_aborted, env_id, sorted(trig), (trig, responses), args.workers, res.extend)
+    print(f"({time.perf_counter() - t0:.0f} s)  response: overturns, successes of {n}, score")
+    for name in responses:
+        o = o0 + sum(x[2] for x in res if x[1] == name)
+        s = s0 + sum(x[3] for x in res if x[1] == name)
+        print(f"  {name}: {o} ({100 * o / n:.2f} %), {s} ({100 * s / n:.2f} %), {50 * s - 100 * o}")
+    for name in responses:
+        print(f"  {name} overturns on the triggered seeds: {sorted(x[0] for x in res if x[1] == name and x[2])}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
