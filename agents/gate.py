@@ -66,7 +66,8 @@ ALARM_WINDOW_S = 3.0
 VISIBLE_FORCE_SHARE = 0.5
 VISIBLE_TILT_DEG = 1.0
 #: the thresholds :func:`tune` tries
-THRESHOLDS = (0.5, 0.8, 0.9, 0.95, 0.98, 0.99, 0.993, 0.995, 0.997, 0.998, 0.999, 0.9995, 0.9998, 0.9999, 0.99995, 0.99999)
+THRESHOLDS = (0.5, 0.8, 0.9, 0.95, 0.98, 0.99, 0.993, 0.995, 0.997, 0.998, 0.999)
+THRESHOLDS += (0.9995, 0.9998, 0.9999, 0.99995, 0.99999)  # the top: a late trigger with set-down
 #: a support counts as loaded at the start above this force (scaled observation units: 0.25 machine
 #: weights a unit, so about 1 % of the machine weight)
 LOADED_AT_START = 0.05
