@@ -451,7 +451,13 @@ def choose(rows: list[dict], w_success: float, w_overturn: float) -> dict:
 
 
 def _cached_collect(path: str | None, env_id, seeds, env_kwargs, base, workers) -> list[dict]:
-    key = json.dumps({"env": env_id, "seeds": [seeds[0], len(seeds)], "kwargs": env_kwargs, "base": base, "v": 2})
+    """:func:`collect`'s records, from the cache file ``path`` where its key matches: the env,
+    the seeds, the kwargs, the base operator and the hash of the sources that decide an outcome
+    (:func:`agents.oracle.code_hash`; a physics or operator edit recollects)."""
+    from agents.oracle import code_hash
+
+    key = {"env": env_id, "seeds": [seeds[0], len(seeds)], "kwargs": env_kwargs, "base": base, "v": 2}
+    key = json.dumps({**key, "code": code_hash()})
     if path and os.path.isfile(path):
         with np.load(path, allow_pickle=True) as a:
             if str(a["key"]) == key:

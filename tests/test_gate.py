@@ -231,3 +231,24 @@ def test_gate_cli_refuses_an_unknown_response(capsys):
 
     assert main(["--responses", "winch-out,jump"]) == 2
     assert "--responses" in capsys.readouterr().err
+
+
+def test_cached_collect_recollects_when_the_key_differs(tmp_path, monkeypatch):
+    """The episode cache is keyed by the scenario set, the base and the code hash: a stale key
+    recollects and rewrites the cache, a matching one is read without running an episode."""
+    import agents.gate as gate
+
+    path = str(tmp_path / "recs.npz")
+    np.savez(path, key=np.array("stale"), records=np.array([{"seed": -1}], dtype=object))
+    recs = gate._cached_collect(path, "CraneLift-v1", [10_026], {}, "lift-sequenced", 1)
+    assert [r["seed"] for r in recs] == [10_026] and len(recs[0]["obs"]) > 1
+
+    def no_collect(*a, **k):
+        raise AssertionError("collected although the cache matches")
+
+    monkeypatch.setattr(gate, "collect", no_collect)
+    again = gate._cached_collect(path, "CraneLift-v1", [10_026], {}, "lift-sequenced", 1)
+    np.testing.assert_array_equal(again[0]["obs"], recs[0]["obs"])
+    monkeypatch.setattr("agents.oracle.code_hash", lambda: "another")
+    with pytest.raises(AssertionError, match="collected"):
+        gate._cached_collect(path, "CraneLift-v1", [10_026], {}, "lift-sequenced", 1)
