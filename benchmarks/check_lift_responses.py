@@ -10,7 +10,11 @@ of the base trajectory). Triggers:
 
 - ``guard:DEG``: the tilt guard (the base tilt past DEG);
 - ``gate:FOLDER:THR``: a learned abort gate (``agents.gate``) at threshold THR;
-- ``both:FOLDER:THR:DEG``: whichever fires first.
+- ``both:FOLDER:THR:DEG``: whichever fires first;
+- ``labels:DELAY``: privileged, DELAY s after the first positive step of the gate's labels
+  (:func:`agents.gate.labels`: where a ground failure shows, or an overturn's last
+  ``ALARM_WINDOW_S`` without one) in the scenarios ``lift-sequenced`` overturns, never in the
+  others: a perfect classifier of those labels, the ceiling of a gate trained on them.
 
 Responses: names of ``RESPONSES`` or JSON lever maps (``'{"1": -1, "3": -1}'``). It prints, per
 response, the overturns, successes and the task's score (50 a success, 100 an overturn) over the
@@ -21,6 +25,7 @@ Run from the repository root::
 
     python benchmarks/check_lift_responses.py --trigger guard:3 --responses winch-out,set-down
     python benchmarks/check_lift_responses.py --trigger gate:agents/pretrained/CraneLift-v1:0.999
+    python benchmarks/check_lift_responses.py --trigger labels:0.5 --responses set-down
 """
 
 from __future__ import annotations
@@ -53,6 +58,17 @@ def triggers(spec: str, recs: list[dict], env) -> list[int]:
 
     kind, *rest = spec.split(":")
     ks = [NEVER] * len(recs)
+    if kind == "labels":
+        from agents.gate import labels
+
+        forces = _force_indices(env.observation_structure)
+        delay = float(rest[0])
+        for i, r in enumerate(recs):
+            y, _ = labels(r, forces)
+            if r["overturned"] and y.any():
+                k0 = int(np.argmax(y > 0))
+                ks[i] = min(int(np.searchsorted(r["time"], r["time"][k0] + delay - 1e-9)), len(r["time"]) - 2)
+        return ks
     if kind in ("gate", "both"):
         folder, thr = rest[0], float(rest[1])
         gate = load_gate(folder, env)
@@ -66,7 +82,9 @@ def triggers(spec: str, recs: list[dict], env) -> list[int]:
             if len(hit):
                 ks[i] = min(ks[i], int(hit[0]))
     if kind not in ("gate", "guard", "both"):
-        raise ValueError(f"--trigger must be guard:DEG, gate:FOLDER:THR or both:FOLDER:THR:DEG, got {spec!r}")
+        raise ValueError(
+            f"--trigger must be guard:DEG, gate:FOLDER:THR, both:FOLDER:THR:DEG or labels:DELAY, got {spec!r}"
+        )
     return ks
 
 
@@ -79,7 +97,7 @@ def main(argv=None) -> int:
     from agents.scripted import RESPONSES
 
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--trigger", default="guard:3", help="guard:DEG, gate:FOLDER:THR or both:FOLDER:THR:DEG")
+    p.add_argument("--trigger", default="guard:3", help="guard:DEG, gate:FOLDER:THR, both:..., labels:DELAY")
     p.add_argument("--responses", default=",".join(RESPONSES), help="names of RESPONSES, or ';'-separated JSON maps")
     p.add_argument("--episodes", type=int, default=2000)
     p.add_argument("--seed0", type=int, default=10_000)

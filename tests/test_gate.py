@@ -252,3 +252,33 @@ def test_cached_collect_recollects_when_the_key_differs(tmp_path, monkeypatch):
     monkeypatch.setattr("agents.oracle.code_hash", lambda: "another")
     with pytest.raises(AssertionError, match="collected"):
         gate._cached_collect(path, "CraneLift-v1", [10_026], {}, "lift-sequenced", 1)
+
+
+def test_check_lift_responses_labels_trigger_fires_at_the_label_onset_in_overturns_only(env):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "check_lift_responses.py"
+    spec = importlib.util.spec_from_file_location("check_lift_responses", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    from agents.gate import _force_indices
+
+    u = env.unwrapped
+    forces = _force_indices(u.observation_structure)
+    t = np.arange(0.0, 10.01, 0.1)
+    n_obs = env.observation_space.shape[0]
+    recs = []
+    for overturned, success in ((True, False), (False, True), (False, False)):
+        obs = np.ones((len(t), n_obs), dtype=np.float32)
+        obs[t >= 4.45, forces[1]] = 0.3  # the failing support's force halves at 4.5 s
+        recs.append(
+            {"obs": obs, "time": t, "tilt_deg": np.zeros_like(t), "failure_time": 4.0, "failure_support": 1}
+            | {"overturned": overturned, "success": success}
+        )
+    k0 = int(np.searchsorted(t, 4.45))
+    assert mod.triggers("labels:0", recs, u) == [k0, mod.NEVER, mod.NEVER]
+    assert mod.triggers("labels:0.5", recs, u)[0] == k0 + 5
+    assert mod.triggers("labels:100", recs, u)[0] == len(t) - 2  # the last step that acts
+    with pytest.raises(ValueError, match="labels:DELAY"):
+        mod.triggers("tilt:3", recs, u)
