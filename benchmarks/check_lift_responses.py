@@ -18,8 +18,9 @@ of the base trajectory). Triggers:
 
 Responses: names of ``RESPONSES`` or JSON lever maps (``'{"1": -1, "3": -1}'``). It prints, per
 response, the overturns, successes and the task's score (50 a success, 100 an overturn) over the
-scenarios; an untriggered scenario keeps its base outcome. About 40 s per response and 100
-triggered scenarios on two workers.
+scenarios; an untriggered scenario keeps its base outcome. With several responses a last line
+gives the best of them per scenario (privileged: the choice knows the outcomes). About 40 s per
+response and 100 triggered scenarios on two workers.
 
 Run from the repository root::
 
@@ -129,6 +130,14 @@ def main(argv=None) -> int:
         o = o0 + sum(x[2] for x in res if x[1] == name)
         s = s0 + sum(x[3] for x in res if x[1] == name)
         print(f"  {name}: {o} ({100 * o / n:.2f} %), {s} ({100 * s / n:.2f} %), {50 * s - 100 * o}")
+    if len(responses) > 1:  # privileged: the best response per scenario (upright first, then at the target)
+        best = {}
+        for seed, _name, o, s in res:
+            best[seed] = max(best.get(seed, (-1, -1)), (int(not o), int(s)))
+        o = o0 + sum(1 - b[0] for b in best.values())
+        s = s0 + sum(b[1] for b in best.values() if b[0])
+        line = f"{o} ({100 * o / n:.2f} %), {s} ({100 * s / n:.2f} %), {50 * s - 100 * o}"
+        print(f"  the best of these per scenario: {line}")
     for name in responses:
         print(f"  {name} overturns on the triggered seeds: {sorted(x[0] for x in res if x[1] == name and x[2])}")
     return 0
