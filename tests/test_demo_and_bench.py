@@ -123,3 +123,41 @@ def test_demo_is_case_1_in_its_own_pose(tmp_path, capsys):
     assert len(rows) == 601 and {r["run"] for r in rows} == {"no_action"}
     assert [k for k in rows[0] if k.startswith("F_")] == [f"F_{lab}_kN" for lab in "abcdefgh"]
     assert (out / "tipover.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _compare_episodes():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("compare_episodes", ROOT / "benchmarks" / "compare_episodes.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_mcnemar_exact_matches_the_binomial_tail():
+    m = _compare_episodes()
+    assert m.mcnemar_exact(0, 0) == 1.0 and m.mcnemar_exact(5, 5) == 1.0
+    assert m.mcnemar_exact(10, 3) == pytest.approx(2 * (1 + 13 + 78 + 286) / 2**13)
+    assert m.mcnemar_exact(3, 10) == m.mcnemar_exact(10, 3)
+    assert m.mcnemar_exact(0, 6) == pytest.approx(2 / 2**6)
+    with pytest.raises(ValueError):
+        m.mcnemar_exact(-1, 2)
+
+
+def test_compare_episodes_pairs_the_seeds_both_files_hold(tmp_path, capsys):
+    m = _compare_episodes()
+    head = "policy,seed,overturned,success\n"
+    a = tmp_path / "a.csv"
+    b = tmp_path / "b.csv"
+    # a loses seed 1, b loses seeds 1-3; seed 9 is only in b (left out)
+    a.write_text(head + "".join(f"run:x,{s},{s == 1},True\n" for s in range(5)))
+    b.write_text(head + "".join(f"g,{s},{1 <= s <= 3},False\n" for s in (*range(5), 9)) + "h,0,True,True\n")
+    assert m.main([str(a), f"{b}:g"]) == 0
+    out = capsys.readouterr().out
+    assert "scenarios: 5" in out and "overturned in run:x only: 0" in out and "overturned in g only: 2" in out
+    assert f"exact McNemar p (two-sided): {m.mcnemar_exact(0, 2):.4g}" in out
+    assert m.main([f"{a}:run:x", f"{b}:g", "--column", "success"]) == 0
+    assert "success in run:x only: 5" in capsys.readouterr().out
+    assert m.main([str(a), str(b)]) == 2  # b holds two policies: name one
+    assert m.main([f"{a},{a}", f"{b}:g"]) == 2  # pooled files must not share seeds
+    assert "share seeds" in capsys.readouterr().err

@@ -1,0 +1,120 @@
+"""Two policies on the same scenarios, paired: the overturns each keeps upright that the other
+loses, and the exact McNemar test on them.
+
+Not a speed benchmark. ``evaluate.py`` gives each policy's rate with its Wilson interval; two
+policies run on the same seeds are paired samples, so the scenarios where exactly one of them
+overturns (the discordant pairs) carry the comparison: under "no difference" either is as likely
+to lose such a scenario, and the exact two-sided binomial test on the split is McNemar's test. It
+is more powerful than asking for non-overlapping intervals, which is what issue 14's goal asks.
+
+Run from the repository root, on ``episodes.csv`` files that ``evaluate.py --out`` wrote::
+
+    python benchmarks/compare_episodes.py A/CraneLift-v1/episodes.csv:POLICY_A B/CraneLift-v1/episodes.csv:POLICY_B
+
+``:POLICY`` picks a policy's rows (the ``policy`` column) where a file holds several; without it
+the file must hold one policy. Several files joined by ``,`` pool their seeds (two test sets).
+Only the seeds both sides hold are compared. Prints one figure a
+line as ``name: value``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+
+
+def load(specs: str) -> tuple[str, dict[int, dict]]:
+    """(policy, rows by seed) of ``FILE[:POLICY]``, or of several joined by ',' (test sets of
+    different seeds pooled; the policy named after the first)."""
+    parts = [load_one(s) for s in specs.split(",") if s]
+    if not parts:
+        raise ValueError("no episodes file given")
+    rows: dict[int, dict] = {}
+    for _name, r in parts:
+        if set(r) & set(rows):
+            raise ValueError(f"{specs}: the files share seeds")
+        rows.update(r)
+    return parts[0][0], rows
+
+
+def load_one(spec: str) -> tuple[str, dict[int, dict]]:
+    """(policy, rows by seed) of one ``FILE[:POLICY]``."""
+    path, policy = spec, ""
+    if ".csv:" in spec:  # a policy's name may hold ':' (a run folder's label: "seed0:gate")
+        path, policy = spec.split(".csv:", 1)
+        path += ".csv"
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    names = sorted({r["policy"] for r in rows})
+    if not policy:
+        if len(names) != 1:
+            raise ValueError(f"{path} holds the policies {names}: name one as {path}:POLICY")
+        policy = names[0]
+    if policy not in names:
+        raise ValueError(f"{path} has no policy {policy!r} (it has {names})")
+    return policy, {int(r["seed"]): r for r in rows if r["policy"] == policy}
+
+
+def mcnemar_exact(b: int, c: int) -> float:
+    """Two-sided exact McNemar p-value of the discordant counts ``b`` and ``c``: the binomial
+    probability, at p = 1/2, of a split at least as uneven (1.0 without discordant pairs)."""
+    if b < 0 or c < 0:
+        raise ValueError(f"counts must be >= 0, got {b}, {c}")
+    n, k = b + c, min(b, c)
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0**n
+    return min(1.0, 2.0 * tail)
+
+
+def _flag(row: dict, column: str) -> bool:
+    return str(row[column]).strip().lower() in ("true", "1")
+
+
+def compare(a: dict[int, dict], b: dict[int, dict], column: str = "overturned") -> dict[str, float]:
+    """The paired counts of ``column`` (a boolean outcome) over the seeds both hold."""
+    seeds = sorted(set(a) & set(b))
+    if not seeds:
+        raise ValueError("the two files share no seed")
+    fa = [_flag(a[s], column) for s in seeds]
+    fb = [_flag(b[s], column) for s in seeds]
+    only_a = sum(x and not y for x, y in zip(fa, fb, strict=True))
+    only_b = sum(y and not x for x, y in zip(fa, fb, strict=True))
+    return {
+        "scenarios": len(seeds),
+        "a": sum(fa),
+        "b": sum(fb),
+        "both": sum(x and y for x, y in zip(fa, fb, strict=True)),
+        "only a": only_a,
+        "only b": only_b,
+        "p": mcnemar_exact(only_a, only_b),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("a", help="FILE[:POLICY], an episodes.csv of evaluate.py")
+    p.add_argument("b", help="FILE[:POLICY]")
+    p.add_argument("--column", default="overturned", help="the boolean outcome compared (overturned, success, ...)")
+    args = p.parse_args(argv)
+    try:
+        (na, a), (nb, b) = load(args.a), load(args.b)
+        r = compare(a, b, args.column)
+    except (OSError, KeyError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    c = args.column
+    print(f"scenarios: {r['scenarios']}")
+    print(f"{c} ({na}): {r['a']}")
+    print(f"{c} ({nb}): {r['b']}")
+    print(f"{c} in both: {r['both']}")
+    print(f"{c} in {na} only: {r['only a']}")
+    print(f"{c} in {nb} only: {r['only b']}")
+    print(f"exact McNemar p (two-sided): {r['p']:.4g}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
