@@ -479,7 +479,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description="Train a learned abort gate over a scripted lift operator.")
     p.add_argument("--env", default="CraneLift-v1", help="env id")
     p.add_argument("--base", default="lift-sequenced", help="the base operator (a make_policy name)")
-    p.add_argument("--episodes", type=int, default=3000, help="training scenarios")
+    p.add_argument("--episodes", type=int, default=10_000, help="training scenarios")
     p.add_argument("--seed0", type=int, default=60_000, help="first training scenario seed")
     p.add_argument("--select-episodes", type=int, default=2000, help="model-selection scenarios")
     p.add_argument("--select-seed0", type=int, default=10_000, help="first model-selection seed")
