@@ -16,7 +16,8 @@ of the base trajectory). Triggers:
   ``ALARM_WINDOW_S`` without one) in the scenarios ``lift-sequenced`` overturns, never in the
   others: a perfect classifier of those labels, the ceiling of a gate trained on them.
 
-Responses: names of ``RESPONSES`` or JSON lever maps (``'{"1": -1, "3": -1}'``). It prints, per
+Responses: names of ``RESPONSES`` or JSON lever maps (``'{"1": -1, "3": -1}'``), items separated by
+``;`` (``'set-down;{"1": -1, "3": -1}'``), names also by ``,``. It prints, per
 response, the overturns, successes and the task's score (50 a success, 100 an overturn) over the
 scenarios; an untriggered scenario keeps its base outcome. With several responses a last line
 gives the best of them per scenario (privileged: the choice knows the outcomes). About 40 s per
@@ -49,6 +50,36 @@ def _aborted(env_id, seed, trig, responses):
     for name, levers in responses.items():
         r = episode(env_id, seed, {}, "lift-sequenced", abort_step=trig[seed], levers=levers)
         out.append((seed, name, bool(r["overturned"]), bool(r["success"])))
+    return out
+
+
+def parse_responses(spec: str) -> dict[str, dict[int, float]]:
+    """``--responses``: items separated by ';', each a JSON lever map (``{"1": -1, "3": -1}``,
+    valve index to lever in [-1, 1]) or ','-separated names of ``RESPONSES``; name -> levers."""
+    from agents.scripted import RESPONSES
+
+    out: dict[str, dict[int, float]] = {}
+    for item in (x.strip() for x in spec.split(";")):
+        if not item:
+            continue
+        if item.startswith("{"):
+            try:
+                levers = {int(k): float(v) for k, v in json.loads(item).items()}
+            except (json.JSONDecodeError, AttributeError, TypeError, ValueError) as e:
+                raise ValueError(f"--responses: {item!r} is not a JSON map of valve index to lever ({e})") from None
+            bad = {k: v for k, v in levers.items() if k not in range(4) or not -1.0 <= v <= 1.0}
+            if bad or not levers:
+                raise ValueError(f"--responses: {item!r} needs valves 0-3 with levers in [-1, 1]")
+            out[item] = levers
+            continue
+        for name in (n.strip() for n in item.split(",") if n.strip()):
+            if name not in RESPONSES:
+                raise ValueError(
+                    f"--responses: unknown response {name!r} (names: {', '.join(RESPONSES)}; or JSON maps)"
+                )
+            out[name] = dict(RESPONSES[name])
+    if not out:
+        raise ValueError("--responses: no response given")
     return out
 
 
@@ -99,7 +130,11 @@ def main(argv=None) -> int:
 
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--trigger", default="guard:3", help="guard:DEG, gate:FOLDER:THR, both:..., labels:DELAY")
-    p.add_argument("--responses", default=",".join(RESPONSES), help="names of RESPONSES, or ';'-separated JSON maps")
+    p.add_argument(
+        "--responses",
+        default=",".join(RESPONSES),
+        help="';'-separated items: JSON lever maps or ','-separated RESPONSES names",
+    )
     p.add_argument("--episodes", type=int, default=2000)
     p.add_argument("--seed0", type=int, default=10_000)
     p.add_argument("--workers", type=int, default=2)
@@ -107,10 +142,10 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     env_id = "CraneLift-v1"
     env = gym.make(env_id).unwrapped
-    if args.responses.lstrip().startswith("{"):
-        responses = {r: {int(k): float(v) for k, v in json.loads(r).items()} for r in args.responses.split(";")}
-    else:
-        responses = {r: RESPONSES[r] for r in args.responses.split(",")}
+    try:
+        responses = parse_responses(args.responses)
+    except ValueError as e:
+        p.error(str(e))
     seeds = list(range(args.seed0, args.seed0 + args.episodes))
     path = os.path.join(args.cache, env_id, f"select_{args.seed0}_{args.episodes}.npz")
     recs = _cached_collect(path, env_id, seeds, {}, "lift-sequenced", args.workers)

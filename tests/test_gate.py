@@ -282,3 +282,31 @@ def test_check_lift_responses_labels_trigger_fires_at_the_label_onset_in_overtur
     assert mod.triggers("labels:100", recs, u)[0] == len(t) - 2  # the last step that acts
     with pytest.raises(ValueError, match="labels:DELAY"):
         mod.triggers("tilt:3", recs, u)
+
+
+def test_check_lift_responses_parses_names_and_lever_maps_and_refuses_bad_ones():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "check_lift_responses.py"
+    spec = importlib.util.spec_from_file_location("check_lift_responses", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    got = mod.parse_responses('set-down,winch-out;{"1": -1, "3": -0.5}')
+    assert got == {
+        "set-down": RESPONSES["set-down"],
+        "winch-out": RESPONSES["winch-out"],
+        '{"1": -1, "3": -0.5}': {1: -1.0, 3: -0.5},
+    }
+    assert list(mod.parse_responses('{"0": 1};set-down')) == ['{"0": 1}', "set-down"]
+    for bad, match in (
+        ("set-down,{", "unknown response"),
+        ("lower", "unknown response"),
+        ('{"1": -1', "not a JSON map"),
+        ('{"4": 1}', "valves 0-3"),
+        ('{"1": -2}', "levers in"),
+        ("{}", "valves 0-3"),
+        (" ; ", "no response"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            mod.parse_responses(bad)
