@@ -125,17 +125,8 @@ def test_demo_is_case_1_in_its_own_pose(tmp_path, capsys):
     assert (out / "tipover.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def _compare_episodes():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("compare_episodes", ROOT / "benchmarks" / "compare_episodes.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_mcnemar_exact_matches_the_binomial_tail():
-    m = _compare_episodes()
+def test_mcnemar_exact_matches_the_binomial_tail(benchmark_script):
+    m = benchmark_script("compare_episodes")
     assert m.mcnemar_exact(0, 0) == 1.0 and m.mcnemar_exact(5, 5) == 1.0
     assert m.mcnemar_exact(10, 3) == pytest.approx(2 * (1 + 13 + 78 + 286) / 2**13)
     assert m.mcnemar_exact(3, 10) == m.mcnemar_exact(10, 3)
@@ -144,8 +135,8 @@ def test_mcnemar_exact_matches_the_binomial_tail():
         m.mcnemar_exact(-1, 2)
 
 
-def test_compare_episodes_pairs_the_seeds_both_files_hold(tmp_path, capsys):
-    m = _compare_episodes()
+def test_compare_episodes_pairs_the_seeds_both_files_hold(tmp_path, capsys, benchmark_script):
+    m = benchmark_script("compare_episodes")
     head = "policy,seed,overturned,success\n"
     a = tmp_path / "a.csv"
     b = tmp_path / "b.csv"

@@ -254,14 +254,8 @@ def test_cached_collect_recollects_when_the_key_differs(tmp_path, monkeypatch):
         gate._cached_collect(path, "CraneLift-v1", [10_026], {}, "lift-sequenced", 1)
 
 
-def test_check_lift_responses_labels_trigger_fires_at_the_label_onset_in_overturns_only(env):
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "check_lift_responses.py"
-    spec = importlib.util.spec_from_file_location("check_lift_responses", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+def test_check_lift_responses_labels_trigger_fires_at_the_label_onset_in_overturns_only(env, benchmark_script):
+    mod = benchmark_script("check_lift_responses")
     from agents.gate import _force_indices
 
     u = env.unwrapped
@@ -284,14 +278,8 @@ def test_check_lift_responses_labels_trigger_fires_at_the_label_onset_in_overtur
         mod.triggers("tilt:3", recs, u)
 
 
-def test_check_lift_responses_parses_names_and_lever_maps_and_refuses_bad_ones():
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "check_lift_responses.py"
-    spec = importlib.util.spec_from_file_location("check_lift_responses", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+def test_check_lift_responses_parses_names_and_lever_maps_and_refuses_bad_ones(benchmark_script):
+    mod = benchmark_script("check_lift_responses")
     got = mod.parse_responses('set-down,winch-out;{"1": -1, "3": -0.5}')
     assert got == {
         "set-down": RESPONSES["set-down"],

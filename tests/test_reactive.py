@@ -92,19 +92,13 @@ def test_residual_demonstrations_reproduce_the_demonstrated_actions(tmp_path):
     assert Demonstrations.load(p).residual == res.residual
 
 
-def test_check_lift_failures_finds_a_reaction_where_lift_sequenced_overturns():
+def test_check_lift_failures_finds_a_reaction_where_lift_sequenced_overturns(benchmark_script):
     """benchmarks/check_lift_failures.py on test seed 20124 (the ground fails at 4.4 s):
     lift-sequenced overturns, a tilt-triggered reaction keeps the crane upright, and the CEM
     after the failure runs its population within the budget."""
-    import importlib.util
-    import pathlib
-
     from agents.oracle import OracleSettings
 
-    path = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "check_lift_failures.py"
-    spec = importlib.util.spec_from_file_location("check_lift_failures", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = benchmark_script("check_lift_failures")
     (row,) = mod.run([20124], cem=False)
     assert row["lift-sequenced"] == "overturned"
     assert row["tilt"].startswith("upright") and row["at failure"].startswith("upright")
