@@ -23,11 +23,20 @@ scenarios; an untriggered scenario keeps its base outcome. With several response
 gives the best of them per scenario (privileged: the choice knows the outcomes). About 40 s per
 response and 100 triggered scenarios on two workers.
 
+``--search ITERS`` (privileged, the ceiling of any response after the trigger): in every triggered
+scenario that each response overturns, the cross-entropy method searches open-loop valve
+schedules from the trigger step on (:func:`search`: piecewise-constant levers on the segments
+ending ``SEARCH_SEGMENTS_S`` after the trigger, the last to the episode's end; the first response's
+levers the start), ``lift-sequenced``'s actions unchanged before it: no foresight of the failure,
+as a response behind the same trigger has. Each save is replayed from the scenario's start
+(:func:`scheduled_episode`) and counted only where it replays.
+
 Run from the repository root::
 
     python benchmarks/check_lift_responses.py --trigger guard:3 --responses winch-out,set-down
     python benchmarks/check_lift_responses.py --trigger gate:agents/pretrained/CraneLift-v1:0.999
     python benchmarks/check_lift_responses.py --trigger labels:0.5 --responses set-down
+    python benchmarks/check_lift_responses.py --trigger labels:0 --responses set-down --search 8
 """
 
 from __future__ import annotations
@@ -41,6 +50,114 @@ import time
 import numpy as np
 
 NEVER = 1 << 40
+#: s after the trigger where :func:`search`'s segments end (the last segment runs to the episode's end)
+SEARCH_SEGMENTS_S = (0.5, 1.5, 3.0, 6.0)
+
+
+def _lift_env_at(env_id: str, seed: int, k0: int):
+    """The env (wrapped as ``gym.make`` gives it) after ``k0`` steps of ``lift-sequenced`` on
+    scenario ``seed``: the state a trigger at step ``k0`` acts from."""
+    import warnings
+
+    from agents.oracle import _env
+    from agents.policies import make_policy
+
+    env = _env(env_id, {})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pol = make_policy("lift-sequenced", env.unwrapped)
+    obs, _ = env.reset(seed=seed)
+    pol.reset()
+    for _ in range(k0):
+        a = np.asarray(pol.predict(obs, deterministic=True)[0], dtype=np.float32).reshape(env.action_space.shape)
+        obs, _r, term, trunc, _ = env.step(a)
+        if term or trunc:
+            raise ValueError(f"scenario {seed}: the episode ends before step {k0}")
+    return env
+
+
+def _segment(k: int, dt: float) -> int:
+    return sum(k >= round(t / dt) for t in SEARCH_SEGMENTS_S)
+
+
+def _run_schedule(env, levels: np.ndarray) -> tuple[bool, bool, float]:
+    """Step ``env`` to the episode's end with the schedule ``levels`` (segment, valve) from its
+    current state: (overturned, success, the largest tilt in deg)."""
+    dt = env.unwrapped.dt
+    k, worst = 0, 0.0
+    while True:
+        _, _, term, trunc, info = env.step(levels[_segment(k, dt)].astype(np.float32))
+        worst = max(worst, float(info["tilt_deg"]))
+        k += 1
+        if term or trunc:
+            return bool(info["overturned"]), bool(info.get("is_success", False)), worst
+
+
+def scheduled_episode(env_id: str, seed: int, k0: int, levels) -> tuple[bool, bool]:
+    """(overturned, success) of scenario ``seed`` replayed from its start: ``lift-sequenced`` up
+    to step ``k0``, then the schedule ``levels`` ((len(SEARCH_SEGMENTS_S) + 1, 4), levers in [-1, 1])."""
+    o, s, _ = _run_schedule(_lift_env_at(env_id, seed, k0), np.asarray(levels, dtype=np.float64))
+    return o, s
+
+
+def search(env_id: str, seed: int, k0: int, start: dict, iters: int = 8, pop: int = 24, elite: int = 6) -> dict:
+    """The cross-entropy method over open-loop schedules from step ``k0`` of scenario ``seed``
+    (privileged: per scenario, outcomes known), started from the response ``start`` ({valve:
+    lever}, the others closed) held throughout; each candidate is a rollout from a copy of the
+    env at ``k0``. Ranked upright first, then at the target, then by the smaller largest tilt;
+    it stops at the first upright schedule. The sampler is seeded from ``seed``. Returns the
+    best schedule's outcome, its ``levels`` and the rollouts used."""
+    import copy
+
+    env0 = _lift_env_at(env_id, seed, k0)
+    n_seg = len(SEARCH_SEGMENTS_S) + 1
+    mu = np.zeros((n_seg, 4))
+    for j, v in start.items():
+        mu[:, j] = v
+
+    def rank(levels):
+        o, s, worst = _run_schedule(copy.deepcopy(env0), levels)
+        return (not o, s, -worst), o, s
+
+    key, o, s = rank(mu)
+    best = (key, mu, o, s)
+    rollouts = 1
+    rng = np.random.default_rng(seed)
+    sigma = np.full_like(mu, 0.8)
+    for _ in range(iters):
+        if best[0][0]:
+            break
+        cands = np.clip(mu + sigma * rng.standard_normal((pop,) + mu.shape), -1.0, 1.0)
+        keys = []
+        for c in cands:
+            key, o, s = rank(c)
+            rollouts += 1
+            keys.append(key)
+            if key > best[0]:
+                best = (key, c, o, s)
+            if key[0]:
+                break
+        if best[0][0]:
+            break
+        top = sorted(range(pop), key=lambda i: keys[i])[-elite:]
+        mu = cands[top].mean(axis=0)
+        sigma = cands[top].std(axis=0) + 0.05
+    return {
+        "seed": int(seed),
+        "k0": int(k0),
+        "overturned": bool(best[2]),
+        "success": bool(best[3]),
+        "max_tilt_deg": -best[0][2],
+        "levels": best[1].tolist(),
+        "rollouts": rollouts,
+    }
+
+
+def _searched(env_id, seed, trig, start, iters):
+    r = search(env_id, seed, trig[seed], start, iters)
+    if not r["overturned"]:
+        r["replays"] = scheduled_episode(env_id, seed, trig[seed], r["levels"]) == (False, r["success"])
+    return r
 
 
 def _aborted(env_id, seed, trig, responses):
@@ -139,6 +256,13 @@ def main(argv=None) -> int:
     p.add_argument("--seed0", type=int, default=10_000)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--cache", default=os.path.join("out", "gate"))
+    p.add_argument(
+        "--search",
+        type=int,
+        default=0,
+        metavar="ITERS",
+        help="CEM iterations of the search from the trigger where every response overturns (0: none)",
+    )
     args = p.parse_args(argv)
     env_id = "CraneLift-v1"
     env = gym.make(env_id).unwrapped
@@ -175,6 +299,23 @@ def main(argv=None) -> int:
         print(f"  the best of these per scenario: {line}")
     for name in responses:
         print(f"  {name} overturns on the triggered seeds: {sorted(x[0] for x in res if x[1] == name and x[2])}")
+    if args.search > 0:
+        lost = sorted({x[0] for x in res if x[2]} - {x[0] for x in res if not x[2]})
+        found: list = []
+        t0 = time.perf_counter()
+        start = next(iter(responses.values()))
+        solve_seeds(_searched, env_id, lost, (trig, start, args.search), args.workers, found.append)
+        saved = sorted(r["seed"] for r in found if not r["overturned"] and r["replays"])
+        o = o0 + len(lost) - len(saved)  # the triggered scenarios every response loses, less the saves
+        print(
+            f"search from the trigger ({args.search} CEM iterations, open-loop per scenario: privileged; "
+            f"{time.perf_counter() - t0:.0f} s, {sum(r['rollouts'] for r in found)} rollouts): saves {len(saved)} "
+            f"of the {len(lost)} every response overturns, {o} overturns ({100 * o / n:.2f} %) left"
+        )
+        print(f"  saved, replayed from the start: {saved}")
+        bad = sorted(r["seed"] for r in found if not r["overturned"] and not r["replays"])
+        if bad:
+            print(f"  found but not replayed (not counted): {bad}")
     return 0
 
 

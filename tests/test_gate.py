@@ -298,3 +298,30 @@ def test_check_lift_responses_parses_names_and_lever_maps_and_refuses_bad_ones(b
     ):
         with pytest.raises(ValueError, match=match):
             mod.parse_responses(bad)
+
+
+def test_check_lift_responses_search_starts_from_the_response_and_its_schedules_replay_from_the_start(
+    benchmark_script,
+):
+    mod = benchmark_script("check_lift_responses")
+    from agents.gate import episode
+
+    # scenario 10371 of the selection set: the ground fails, set-down from the label onset (step
+    # 33) overturns; the search's first rollout is that response, held
+    seed, k0 = 10_371, 33
+    held = np.tile([0.0, -1.0, -1.0, -1.0], (len(mod.SEARCH_SEGMENTS_S) + 1, 1))
+    assert mod.scheduled_episode("CraneLift-v1", seed, k0, held) == (True, False)
+    assert episode("CraneLift-v1", seed, {}, "lift-sequenced", abort_step=k0, levers=RESPONSES["set-down"])[
+        "overturned"
+    ]
+    r = mod.search("CraneLift-v1", seed, k0, RESPONSES["set-down"], iters=1, pop=3, elite=2)
+    assert r["rollouts"] == 4 or (r["rollouts"] < 4 and not r["overturned"])  # stops at the first save
+    levels = np.asarray(r["levels"])
+    assert levels.shape == held.shape and np.all(np.abs(levels) <= 1.0)
+    assert mod.scheduled_episode("CraneLift-v1", seed, k0, levels) == (r["overturned"], r["success"])
+    assert r == mod.search("CraneLift-v1", seed, k0, RESPONSES["set-down"], iters=1, pop=3, elite=2)  # seeded
+    # where the response keeps the crane upright the search has nothing to do
+    ok = mod.search("CraneLift-v1", 10_026, 5, RESPONSES["set-down"], iters=3)
+    assert ok["rollouts"] == 1 and not ok["overturned"] and np.array_equal(ok["levels"], held)
+    with pytest.raises(ValueError, match="ends before step"):
+        mod.scheduled_episode("CraneLift-v1", seed, 10_000, held)
