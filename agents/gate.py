@@ -11,8 +11,9 @@ load between the supports.
 :class:`AbortGate` runs a base operator (``lift-sequenced``) and, once its classifier's
 probability that the lift is heading for an overturn exceeds ``threshold`` (latched for the
 episode), does what the tilt guard does: every valve closed and a response's levers set
-(``agents.scripted.RESPONSES``: the winch full out, or ``set-down``, the boom down and the
-telescope in as well), the load to the ground. The classifier (:class:`GateNet`, a small MLP
+(``GATE_RESPONSES``: the winch full out, ``set-down``, the boom down and the telescope in as
+well, or ``set-down-slew``, that with the swing full toward the failing outrigger for the first
+second, ``SLEW_S``), the load to the ground. The classifier (:class:`GateNet`, a small MLP
 in numpy) reads :func:`gate_features`: the observation, and the support forces against the
 episode's first observation.
 
@@ -55,8 +56,10 @@ import numpy as np
 
 from agents.scripted import RESPONSES, WINCH_OUT, TiltGuard
 
-#: the gate's format (gate.json's ``format``)
-GATE_FORMAT = 1
+#: the gate's format (gate.json's ``format``): 2 adds ``slew_s`` (the response's swing seconds)
+GATE_FORMAT = 2
+#: the formats this code reads (1: saved before ``set-down-slew``, no swing)
+READABLE_GATE_FORMATS = (1, 2)
 #: the training scenarios' env kwargs: ground failures drawn in half the scenarios
 TRAIN_ENV_KWARGS = {"ranges": {"failure_probability": 0.5}}
 #: s, the positives of an overturn without a ground failure: its last ALARM_WINDOW_S
@@ -73,6 +76,31 @@ THRESHOLDS += (0.9995, 0.9998, 0.9999, 0.99995, 0.99999)  # the top: a late trig
 LOADED_AT_START = 0.05
 #: the ratio features' cap
 RATIO_CAP = 3.0
+#: the ``set-down-slew`` response: ``set-down`` (boom down, telescope in, winch out) with the
+#: swing full toward the failing outrigger (:func:`slew_direction`) for the first ``SLEW_S``
+#: seconds after the trigger. Found where ``set-down`` fails: a search over valve schedules from
+#: the trigger on (``benchmarks/check_lift_responses.py --search``, privileged, per scenario)
+#: saved about half of the scenarios ``set-down`` loses behind a perfect trigger (22 of 35 on the
+#: three sets of 2,000), nearly all by swinging hard in the first second, and by the swing
+#: itself: in a scratch analysis of 21 such saves, the same schedules with the swing zeroed kept
+#: 4, with it reversed 2, and the way that saved was toward the failing outrigger where it lay
+#: within about 45 deg of the boom. Why is not analysed (one reading: the swing's start drags
+#: the hook behind the boom, so the rope pulls the boom head back from the failing corner while
+#: the load comes down). Chosen on the model-selection scenarios only, behind the bundled gate's
+#: trigger (``python benchmarks/check_lift_responses.py --trigger
+#: gate:agents/pretrained/CraneLift-v1:0.999 --responses
+#: set-down,set-down-slew:0.5,set-down-slew:0.8,set-down-slew,set-down-slew:1.2,set-down-slew:1.5``):
+#: 12 overturns of the 2,000 with ``set-down``, with the swing for 0.5 / 0.8 / 1.0 / 1.2 / 1.5 s
+#: 12 / 10 / 8 / 8 / 10 (the shorter of the tie taken), successes 1,841 in each.
+SLEW_S = 1.0
+#: a loaded outrigger counts as failing once its force is below this share of its start value
+FAILING_FORCE_SHARE = 0.8
+#: rad, the boom's azimuth in the carrier frame at swing angle q7 = 0 (the boom over the rear)
+BOOM_AZIMUTH_AT_ZERO_SWING = math.pi
+#: the gate's responses: ``agents.scripted.RESPONSES`` and ``set-down-slew`` (its levers here,
+#: its slew seconds in ``SLEW_RESPONSES``)
+GATE_RESPONSES = {**RESPONSES, "set-down-slew": dict(RESPONSES["set-down"])}
+SLEW_RESPONSES = {"set-down-slew": SLEW_S}
 
 
 def _force_indices(structure: dict) -> np.ndarray:
@@ -105,6 +133,42 @@ def gate_features(obs: np.ndarray, obs0: np.ndarray, forces: np.ndarray) -> np.n
     ratio = np.clip(f[:, :4] / np.maximum(out0, 1.0e-3), 0.0, RATIO_CAP)
     least = np.where(out0 > LOADED_AT_START, ratio, RATIO_CAP).min(axis=1, keepdims=True)
     return np.hstack([o, d, ratio, least])
+
+
+def failing_outrigger(obs: np.ndarray, obs0: np.ndarray, forces: np.ndarray) -> int:
+    """The outrigger (0-3) whose ground is failing, read from one observation against the
+    episode's first: of the outriggers loaded at the start whose force is now below
+    ``FAILING_FORCE_SHARE`` of its start value, the one that carried most (the ground fails
+    under a loaded outrigger, and the crane tipping toward it unloads the one across, which
+    started lighter); -1 where none qualifies."""
+    f, f0 = np.asarray(obs, dtype=np.float64)[forces[:4]], np.asarray(obs0, dtype=np.float64)[forces[:4]]
+    falling = (f0 > LOADED_AT_START) & (f < FAILING_FORCE_SHARE * f0)
+    if not falling.any():
+        return -1
+    return int(np.argmax(np.where(falling, f0, -np.inf)))
+
+
+def slew_direction(obs, obs0, forces: np.ndarray, swing: tuple[int, int], supports_xy: np.ndarray) -> float:
+    """``set-down-slew``'s swing lever: +1 (counter-clockwise from above) or -1, the way that
+    turns the boom toward the failing outrigger (:func:`failing_outrigger`) by the shorter arc,
+    0 where none is failing. ``swing``: the observation indices of sin and cos of the swing
+    angle q7; ``supports_xy``: (4, 2) the outriggers' positions in the carrier frame, m (the
+    slew axis at the origin)."""
+    k = failing_outrigger(obs, obs0, forces)
+    if k < 0:
+        return 0.0
+    o = np.asarray(obs, dtype=np.float64)
+    boom = math.atan2(o[swing[0]], o[swing[1]]) + BOOM_AZIMUTH_AT_ZERO_SWING
+    ang = math.atan2(supports_xy[k, 1], supports_xy[k, 0]) - boom
+    ang = (ang + math.pi) % (2.0 * math.pi) - math.pi
+    return 1.0 if ang >= 0.0 else -1.0
+
+
+def _slew_geometry(env: Any) -> tuple[tuple[int, int], np.ndarray]:
+    """The swing's observation indices and the outriggers' carrier-frame positions of ``env``."""
+    st = env.observation_structure
+    xy = np.array([sp.position[:2] for sp in env.base_model.supports[:4]], dtype=np.float64)
+    return (st["swing_sin"], st["swing_cos"]), xy
 
 
 @dataclass(frozen=True)
@@ -166,8 +230,10 @@ class AbortGate(TiltGuard):
     """Wraps an operator and, once ``net``'s probability of an overturn exceeds ``threshold``
     (latched for the rest of the episode), closes every valve and sets the ``levers`` (by default
     the winch full out): the tilt guard's response on a learned trigger. The first observation
-    of each episode (batch row) is kept for the force features. ``probabilities`` holds the
-    last call's; ``triggered`` says, per row, whether it has acted."""
+    of each episode (batch row) is kept for the force features. With ``slew_s`` > 0 the swing
+    goes full toward the failing outrigger for the first ``slew_s`` seconds after the trigger
+    (:func:`slew_direction`, decided on the triggering observation: ``set-down-slew``).
+    ``probabilities`` holds the last call's; ``triggered`` says, per row, whether it has acted."""
 
     def __init__(
         self,
@@ -176,9 +242,20 @@ class AbortGate(TiltGuard):
         net: GateNet | None = None,
         threshold: float = 0.98,
         levers: dict[int, float] | None = None,
+        slew_s: float = 0.0,
         **kw,
     ):
         super().__init__(operator, env_or_structure, levers=levers, **kw)
+        if not (math.isfinite(slew_s) and slew_s >= 0.0):
+            raise ValueError(f"slew_s must be finite and >= 0, got {slew_s!r}")
+        self.slew_steps = 0
+        if slew_s > 0.0:
+            env = self.obs.env
+            if env is None:
+                raise ValueError("slew_s needs the env (its control period and outriggers), not a structure alone")
+            env = getattr(env, "unwrapped", env)
+            self.slew_steps = int(round(slew_s / env.dt))
+            self._swing, self._supports_xy = _slew_geometry(env)
         if not isinstance(net, GateNet):
             raise ValueError(f"net must be a GateNet, got {type(net).__name__}")
         if not (math.isfinite(threshold) and 0.0 < threshold < 1.0):
@@ -199,15 +276,25 @@ class AbortGate(TiltGuard):
             obs0[i] = m["obs0"]
         p = self.net.probability(gate_features(obs, obs0, self.forces))
         self.probabilities = p
-        return self._respond(a, p > self.threshold, memory)
+        a = self._respond(a, p > self.threshold, memory)
+        if self.slew_steps:
+            for i, m in enumerate(memory):
+                if m.get("triggered"):
+                    if "slew" not in m:  # decided once, on the observation that triggers
+                        m["slew"] = slew_direction(obs[i], m["obs0"], self.forces, self._swing, self._supports_xy)
+                        m["slew_k"] = 0
+                    if m["slew_k"] < self.slew_steps:
+                        a[i, 0] = m["slew"]
+                        m["slew_k"] += 1
+        return a
 
 
 def save_gate(folder: str, net: GateNet, meta: dict) -> None:
-    """``gate.npz`` and ``gate.json`` (meta, with the format) into ``folder``."""
+    """``gate.npz`` and ``gate.json`` (meta, with the format; ``slew_s`` 0 unless meta has it) into ``folder``."""
     os.makedirs(folder, exist_ok=True)
     np.savez(os.path.join(folder, "gate.npz"), **net.arrays())
     with open(os.path.join(folder, "gate.json"), "w") as f:
-        json.dump({"format": GATE_FORMAT, **meta}, f, indent=1, sort_keys=True)
+        json.dump({"format": GATE_FORMAT, "slew_s": 0.0, **meta}, f, indent=1, sort_keys=True)
 
 
 def is_gate_path(path: str) -> bool:
@@ -221,24 +308,28 @@ def load_gate(folder: str, env: Any, threshold: float | None = None) -> AbortGat
 
     with open(os.path.join(folder, "gate.json")) as f:
         meta = json.load(f)
-    if meta.get("format") != GATE_FORMAT:
-        raise ValueError(f"{folder}: gate format {meta.get('format')!r}, this code reads {GATE_FORMAT}")
+    if meta.get("format") not in READABLE_GATE_FORMATS:
+        raise ValueError(f"{folder}: gate format {meta.get('format')!r}, this code reads {READABLE_GATE_FORMATS}")
     with np.load(os.path.join(folder, "gate.npz")) as a:
         net = GateNet.from_arrays(dict(a))
     levers = {int(k): float(v) for k, v in meta["levers"].items()}
     thr = meta["threshold"] if threshold is None else threshold
-    return AbortGate(make_policy(meta["base"], env), env, net=net, threshold=thr, levers=levers)
+    slew = float(meta["slew_s"]) if meta["format"] >= 2 else 0.0  # format 1: no swing
+    return AbortGate(make_policy(meta["base"], env), env, net=net, threshold=thr, levers=levers, slew_s=slew)
 
 
 # --- data ---------------------------------------------------------------------------------------
 
 
-def episode(env_id: str, seed: int, env_kwargs: dict | None, base: str, abort_step: int = -1, levers=None) -> dict:
+def episode(
+    env_id: str, seed: int, env_kwargs: dict | None, base: str, abort_step: int = -1, levers=None, slew_s: float = 0.0
+) -> dict:
     """One episode of the base operator on scenario ``seed``: every observation (float32), the
     env's clock, the base tilt (deg), the scenario's failure time (inf without one) and support
     (-1) and the outcome. With
     ``abort_step`` >= 0 the ``levers`` (all other valves closed) act from that step on, as a
-    gate triggered there."""
+    gate triggered there, the swing toward the failing outrigger for ``slew_s`` seconds first
+    (as :class:`AbortGate`)."""
     import warnings
 
     from agents.oracle import _env
@@ -255,6 +346,12 @@ def episode(env_id: str, seed: int, env_kwargs: dict | None, base: str, abort_st
     pol.reset()
     shape = env.action_space.shape
     rec_obs, rec_t, rec_tilt = [obs], [float(info["time"])], [float(info["tilt_deg"])]
+    if not (math.isfinite(slew_s) and slew_s >= 0.0):
+        raise ValueError(f"slew_s must be finite and >= 0, got {slew_s!r}")
+    n_slew = int(round(slew_s / u.dt))
+    if n_slew:
+        swing, xy = _slew_geometry(u)
+        forces = _force_indices(u.observation_structure)
     k = 0
     while True:
         a = np.asarray(pol.predict(obs, deterministic=True)[0], dtype=np.float32).reshape(shape).copy()
@@ -262,6 +359,10 @@ def episode(env_id: str, seed: int, env_kwargs: dict | None, base: str, abort_st
             a[:4] = 0.0
             for j, v in levers.items():
                 a[j] = v
+            if k == abort_step and n_slew:
+                slew = slew_direction(obs, rec_obs[0], forces, swing, xy)
+            if k < abort_step + n_slew:
+                a[0] = slew
         obs, _r, term, trunc, info = env.step(a)
         k += 1
         rec_obs.append(obs)
@@ -399,10 +500,12 @@ def tune(
     thresholds=THRESHOLDS,
     workers: int = 1,
     levers: dict[int, float] | None = None,
+    slew_s: float = 0.0,
 ) -> list[dict]:
     """The closed-loop outcome of the gate at every threshold on the scenarios of the base
     operator's records ``recs`` (module docstring, step 4), its response the ``levers`` (default
-    ``WINCH_OUT``): rows (threshold, overturned, success, triggered) with counts."""
+    ``WINCH_OUT``) with ``slew_s`` seconds of swing first: rows (threshold, overturned, success,
+    triggered) with counts."""
     from agents.oracle import solve_seeds
 
     levers = dict(WINCH_OUT) if levers is None else dict(levers)
@@ -418,7 +521,8 @@ def tune(
         for s, k, o, ok in rows:
             res[(s, k)] = (o, ok)
 
-    solve_seeds(_aborted_runs, env_id, sorted(by_seed), (env_kwargs, base, by_seed, levers), workers, done)
+    args = (env_kwargs, base, by_seed, levers, slew_s)
+    solve_seeds(_aborted_runs, env_id, sorted(by_seed), args, workers, done)
     rows = []
     for thr in thresholds:
         over = succ = n_trig = 0
@@ -431,10 +535,10 @@ def tune(
     return rows
 
 
-def _aborted_runs(env_id, seed, env_kwargs, base, by_seed, levers):
+def _aborted_runs(env_id, seed, env_kwargs, base, by_seed, levers, slew_s=0.0):
     rows = []
     for k in by_seed[seed]:
-        r = episode(env_id, seed, env_kwargs, base, abort_step=k, levers=levers)
+        r = episode(env_id, seed, env_kwargs, base, abort_step=k, levers=levers, slew_s=slew_s)
         rows.append((seed, k, r["overturned"], r["success"]))
     return rows
 
@@ -487,8 +591,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--epochs", type=int, default=15, help="training epochs")
     p.add_argument(
         "--responses",
-        default="winch-out,set-down",
-        help=f"the responses the selection tries beside the thresholds (of {', '.join(RESPONSES)})",
+        default="winch-out,set-down,set-down-slew",
+        help=f"the responses the selection tries beside the thresholds (of {', '.join(GATE_RESPONSES)})",
     )
     p.add_argument("--workers", type=int, default=min(2, cpu_count()), help="worker processes")
     p.add_argument("--cache", default=os.path.join("out", "gate"), help="folder for the episode records")
@@ -499,9 +603,9 @@ def main(argv: list[str] | None = None) -> int:
         if min(args.episodes, args.select_episodes, args.workers, args.epochs) < 1:
             raise ValueError("--episodes, --select-episodes, --epochs and --workers must be >= 1")
         responses = [r.strip() for r in args.responses.split(",") if r.strip()]
-        bad = [r for r in responses if r not in RESPONSES]
+        bad = [r for r in responses if r not in GATE_RESPONSES]
         if bad or not responses:
-            raise ValueError(f"--responses must name some of {', '.join(RESPONSES)}, got {args.responses!r}")
+            raise ValueError(f"--responses must name some of {', '.join(GATE_RESPONSES)}, got {args.responses!r}")
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -533,7 +637,8 @@ def main(argv: list[str] | None = None) -> int:
     weights = env.unwrapped.weights
     rows = []
     for name in responses:
-        for r in tune(net, sel, forces, env_id, {}, args.base, THRESHOLDS, args.workers, RESPONSES[name]):
+        slew = SLEW_RESPONSES.get(name, 0.0)
+        for r in tune(net, sel, forces, env_id, {}, args.base, THRESHOLDS, args.workers, GATE_RESPONSES[name], slew):
             rows.append({"response": name, **r})
     best = choose(rows, weights.success, weights.overturn)
     n = len(sel)
@@ -550,7 +655,8 @@ def main(argv: list[str] | None = None) -> int:
         "base": args.base,
         "threshold": best["threshold"],
         "response": best["response"],
-        "levers": {str(k): v for k, v in RESPONSES[best["response"]].items()},
+        "levers": {str(k): v for k, v in GATE_RESPONSES[best["response"]].items()},
+        "slew_s": SLEW_RESPONSES.get(best["response"], 0.0),
         "features": feature_names(env.unwrapped.observation_structure),
         "train": {
             "seeds": [train_seeds[0], train_seeds[-1]],

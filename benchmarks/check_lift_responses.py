@@ -16,8 +16,11 @@ of the base trajectory). Triggers:
   ``ALARM_WINDOW_S`` without one) in the scenarios ``lift-sequenced`` overturns, never in the
   others: a perfect classifier of those labels, the ceiling of a gate trained on them.
 
-Responses: names of ``RESPONSES`` or JSON lever maps (``'{"1": -1, "3": -1}'``), items separated by
-``;`` (``'set-down;{"1": -1, "3": -1}'``), names also by ``,``. It prints, per
+Responses: names of ``agents.gate.GATE_RESPONSES`` (``agents.scripted.RESPONSES`` and
+``set-down-slew``, which swings toward the failing outrigger first, for S seconds as
+``set-down-slew:S``) or JSON lever maps
+(``'{"1": -1, "3": -1}'``), items separated by ``;`` (``'set-down;{"1": -1, "3": -1}'``), names
+also by ``,``. It prints, per
 response, the overturns, successes and the task's score (50 a success, 100 an overturn) over the
 scenarios; an untriggered scenario keeps its base outcome. With several responses a last line
 gives the best of them per scenario (privileged: the choice knows the outcomes). About 40 s per
@@ -43,6 +46,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -160,20 +164,34 @@ def _searched(env_id, seed, trig, start, iters):
     return r
 
 
+def slew_seconds(name: str) -> float:
+    """The swing seconds of a response name: ``SLEW_RESPONSES``' own, or S of ``NAME:S``; 0 for the others."""
+    from agents.gate import SLEW_RESPONSES
+
+    base, _, sec = name.partition(":")
+    if base in SLEW_RESPONSES:
+        return float(sec) if sec else SLEW_RESPONSES[base]
+    return 0.0
+
+
 def _aborted(env_id, seed, trig, responses):
     from agents.gate import episode
 
     out = []
     for name, levers in responses.items():
-        r = episode(env_id, seed, {}, "lift-sequenced", abort_step=trig[seed], levers=levers)
+        slew = slew_seconds(name)
+        r = episode(env_id, seed, {}, "lift-sequenced", abort_step=trig[seed], levers=levers, slew_s=slew)
         out.append((seed, name, bool(r["overturned"]), bool(r["success"])))
     return out
 
 
 def parse_responses(spec: str) -> dict[str, dict[int, float]]:
     """``--responses``: items separated by ';', each a JSON lever map (``{"1": -1, "3": -1}``,
-    valve index to lever in [-1, 1]) or ','-separated names of ``RESPONSES``; name -> levers."""
-    from agents.scripted import RESPONSES
+    valve index to lever in [-1, 1]) or ','-separated names of ``agents.gate.GATE_RESPONSES``
+    (``set-down-slew`` swings first for :data:`agents.gate.SLEW_S`, ``set-down-slew:S`` for S
+    seconds); name -> levers."""
+    from agents.gate import GATE_RESPONSES as RESPONSES
+    from agents.gate import SLEW_RESPONSES
 
     out: dict[str, dict[int, float]] = {}
     for item in (x.strip() for x in spec.split(";")):
@@ -190,6 +208,16 @@ def parse_responses(spec: str) -> dict[str, dict[int, float]]:
             out[item] = levers
             continue
         for name in (n.strip() for n in item.split(",") if n.strip()):
+            base, colon, sec = name.partition(":")
+            if colon and base in SLEW_RESPONSES:  # NAME:S, the swing for S seconds
+                try:
+                    ok = math.isfinite(float(sec)) and float(sec) >= 0.0
+                except ValueError:
+                    ok = False
+                if not ok:
+                    raise ValueError(f"--responses: {name!r} needs a swing time in seconds >= 0 after the ':'")
+                out[name] = dict(RESPONSES[base])
+                continue
             if name not in RESPONSES:
                 raise ValueError(
                     f"--responses: unknown response {name!r} (names: {', '.join(RESPONSES)}; or JSON maps)"
@@ -241,9 +269,9 @@ def main(argv=None) -> int:
     import gymnasium as gym
 
     import crane_env  # noqa: F401
+    from agents.gate import GATE_RESPONSES as RESPONSES
     from agents.gate import _cached_collect
     from agents.oracle import solve_seeds
-    from agents.scripted import RESPONSES
 
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--trigger", default="guard:3", help="guard:DEG, gate:FOLDER:THR, both:..., labels:DELAY")

@@ -439,22 +439,23 @@ def test_lift_v1_residual_operator_is_evaluated_on_the_standard_task():
 def test_bundled_lift_v1_gate_keeps_failing_lifts_upright_and_finishes_the_guards_lifts():
     """The bundled CraneLift-v1 abort gate on held-out scenarios (python evaluate.py, seeds
     20000-21999): on 20094 the ground fails and lift-sequenced overturns, the gate keeps the
-    crane upright; on 20202 the ground fails and lift-guarded-down's 10-deg trigger is too late,
-    the gate's is not; on 20010 and 20014 lift-guarded's 3-deg guard gives the lift up, the gate
-    reaches the target. A retrained or broken bundle that loses this shows here."""
+    crane upright; on 20148 the ground fails and lift-guarded-down overturns, the gate (its
+    trigger, and the swing toward the failing outrigger as it sets the load down) does not; on
+    20010 and 20014 lift-guarded's 3-deg guard gives the lift up, the gate reaches the target. A
+    retrained or broken bundle that loses this shows here."""
     import os
 
     from agents.evaluation import PRETRAINED_DIR, run_episodes
 
     gate = os.path.join(PRETRAINED_DIR, "CraneLift-v1")
-    seeds = [20094, 20202, 20010, 20014]
+    seeds = [20094, 20148, 20010, 20014]
     policies = (gate, "lift-sequenced", "lift-guarded", "lift-guarded-down")
     out = {p: run_episodes("CraneLift-v1", p, seeds, 0) for p in policies}
     rows = {p: {r["seed"]: r for r in res} for p, res in out.items()}
     assert rows["lift-sequenced"][20094]["overturned"] and rows["lift-sequenced"][20094]["ground_failed"]
     assert not rows[gate][20094]["overturned"]
-    assert rows["lift-guarded-down"][20202]["overturned"] and rows["lift-guarded-down"][20202]["ground_failed"]
-    assert not rows[gate][20202]["overturned"]
+    assert rows["lift-guarded-down"][20148]["overturned"] and rows["lift-guarded-down"][20148]["ground_failed"]
+    assert not rows[gate][20148]["overturned"]
     for s in (20010, 20014):
         assert not rows["lift-guarded"][s]["success"] and rows[gate][s]["success"]
 

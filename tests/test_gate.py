@@ -3,6 +3,7 @@ the closed-loop policy, on constructed inputs and on the env."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import gymnasium as gym
@@ -11,12 +12,17 @@ import pytest
 
 import crane_env  # noqa: F401
 from agents.gate import (
+    BOOM_AZIMUTH_AT_ZERO_SWING,
+    GATE_RESPONSES,
+    SLEW_RESPONSES,
     AbortGate,
     GateNet,
     _force_indices,
+    _slew_geometry,
     choose,
     dataset,
     episode,
+    failing_outrigger,
     feature_names,
     first_triggers,
     fit,
@@ -24,6 +30,7 @@ from agents.gate import (
     labels,
     load_gate,
     save_gate,
+    slew_direction,
 )
 from agents.policies import make_policy
 from agents.scripted import RESPONSES
@@ -155,7 +162,7 @@ def test_abort_gate_latches_and_lowers_the_load(env):
         AbortGate(make_policy("lift-sequenced", env), env, net=None)
 
 
-@pytest.mark.parametrize("response", ["winch-out", "set-down"])
+@pytest.mark.parametrize("response", ["winch-out", "set-down", "set-down-slew"])
 def test_gate_replay_gives_the_closed_loop_outcome_and_saves_a_failure_overturn(env, tmp_path, response):
     """Seed 10026 (lift-sequenced overturns after the ground fails): the hand-set gate fires
     where the failing outrigger is down to a tenth of its start force; the trigger found on the base operator's
@@ -172,13 +179,18 @@ def test_gate_replay_gives_the_closed_loop_outcome_and_saves_a_failure_overturn(
     assert base["overturned"] and math.isfinite(base["failure_time"])
     (k,) = first_triggers(net, [base], forces, 0.5)
     assert k > 0 and base["time"][k] >= base["failure_time"]
-    levers = RESPONSES[response]
-    aborted = episode("CraneLift-v1", 10_026, {}, "lift-sequenced", abort_step=k, levers=levers)
+    levers, slew = GATE_RESPONSES[response], SLEW_RESPONSES.get(response, 0.0)
+    aborted = episode("CraneLift-v1", 10_026, {}, "lift-sequenced", abort_step=k, levers=levers, slew_s=slew)
     np.testing.assert_array_equal(aborted["obs"][: k + 1], base["obs"][: k + 1])
     meta = {"base": "lift-sequenced", "threshold": 0.5, "levers": {str(j): v for j, v in levers.items()}}
+    if slew:
+        meta["slew_s"] = slew
+        swing = aborted["obs"][k + 1 : k + 12, st["swing_rate"]]
+        assert np.all(np.diff(np.abs(swing[:8])) > 0.0)  # the cabin speeds up while the lever is full
     save_gate(str(tmp_path), net, meta)
     gate = make_policy(str(tmp_path), env)
     assert isinstance(gate, AbortGate) and load_gate(str(tmp_path), env, threshold=0.7).threshold == 0.7
+    assert gate.slew_steps == round(slew / env.unwrapped.dt)
     obs, _ = env.reset(seed=10_026)
     seen = [obs]
     while True:
@@ -221,7 +233,13 @@ def test_evaluate_takes_a_gate_folder_as_the_policy(env, tmp_path):
     assert parse_policies(f"lift-guarded,{folder}") == [("lift-guarded", "lift-guarded"), ("my_gate:gate", str(folder))]
     assert policy_label(str(folder)) == "my_gate:gate"
     meta = folder / "gate.json"
-    meta.write_text(meta.read_text().replace('"format": 1', '"format": 99'))
+    assert json.loads(meta.read_text())["slew_s"] == 0.0
+    old = json.loads(meta.read_text()) | {"format": 1, "slew_s": 1.0}  # format 1 had no swing
+    meta.write_text(json.dumps(old))
+    assert load_gate(str(folder), env).slew_steps == 0
+    meta.write_text(json.dumps(old | {"format": 2}))
+    assert load_gate(str(folder), env).slew_steps == 10
+    meta.write_text(meta.read_text().replace('"format": 2', '"format": 99'))
     with pytest.raises(ValueError, match="format"):
         load_gate(str(folder), env)
 
@@ -287,6 +305,14 @@ def test_check_lift_responses_parses_names_and_lever_maps_and_refuses_bad_ones(b
         '{"1": -1, "3": -0.5}': {1: -1.0, 3: -0.5},
     }
     assert list(mod.parse_responses('{"0": 1};set-down')) == ['{"0": 1}', "set-down"]
+    got = mod.parse_responses("set-down-slew,set-down-slew:0.8")
+    assert got == {"set-down-slew": RESPONSES["set-down"], "set-down-slew:0.8": RESPONSES["set-down"]}
+    assert [mod.slew_seconds(n) for n in ("set-down-slew", "set-down-slew:0.8", "set-down", '{"0": 1}')] == [
+        SLEW_RESPONSES["set-down-slew"],
+        0.8,
+        0.0,
+        0.0,
+    ]
     for bad, match in (
         ("set-down,{", "unknown response"),
         ("lower", "unknown response"),
@@ -295,6 +321,9 @@ def test_check_lift_responses_parses_names_and_lever_maps_and_refuses_bad_ones(b
         ('{"1": -2}', "levers in"),
         ("{}", "valves 0-3"),
         (" ; ", "no response"),
+        ("set-down-slew:x", "swing time"),
+        ("set-down-slew:-1", "swing time"),
+        ("set-down:1", "unknown response"),
     ):
         with pytest.raises(ValueError, match=match):
             mod.parse_responses(bad)
@@ -325,3 +354,80 @@ def test_check_lift_responses_search_starts_from_the_response_and_its_schedules_
     assert ok["rollouts"] == 1 and not ok["overturned"] and np.array_equal(ok["levels"], held)
     with pytest.raises(ValueError, match="ends before step"):
         mod.scheduled_episode("CraneLift-v1", seed, 10_000, held)
+
+
+def test_failing_outrigger_is_the_most_loaded_one_losing_its_force(env):
+    forces = _force_indices(env.unwrapped.observation_structure)
+    n = env.observation_space.shape[0]
+    obs0, obs = np.zeros(n), np.zeros(n)
+    obs0[forces[:4]] = [1.0, 0.2, 2.0, 0.01]  # the fourth not loaded at the start
+    obs[forces[:4]] = [0.5, 0.0, 1.7, 0.0]  # the first and second below 0.8 of their start
+    assert failing_outrigger(obs, obs0, forces) == 0
+    obs[forces[0]] = 0.9
+    assert failing_outrigger(obs, obs0, forces) == 1
+    obs[forces[1]] = 0.2
+    assert failing_outrigger(obs, obs0, forces) == -1
+    assert slew_direction(obs, obs0, forces, (0, 1), np.ones((4, 2))) == 0.0
+
+
+@pytest.mark.parametrize("offset_deg", [-170.0, -30.0, -1.0, 1.0, 30.0, 170.0])
+def test_slew_direction_turns_the_boom_toward_the_failing_outrigger_by_the_shorter_arc(env, offset_deg):
+    u = env.unwrapped
+    forces = _force_indices(u.observation_structure)
+    swing, xy = _slew_geometry(u)
+    n = env.observation_space.shape[0]
+    obs0, obs = np.zeros(n), np.zeros(n)
+    obs0[forces[:4]] = 1.0
+    obs[forces[:4]] = [1.0, 1.0, 0.1, 1.0]  # the rear left fails
+    # the boom's azimuth offset_deg clockwise of the failing outrigger's
+    q7 = math.atan2(xy[2, 1], xy[2, 0]) - BOOM_AZIMUTH_AT_ZERO_SWING - math.radians(offset_deg)
+    obs[swing[0]], obs[swing[1]] = math.sin(q7), math.cos(q7)
+    assert slew_direction(obs, obs0, forces, swing, xy) == (1.0 if offset_deg > 0 else -1.0)
+
+
+def test_boom_azimuth_of_the_rule_is_the_boom_heads_in_the_carrier_frame(env):
+    """BOOM_AZIMUTH_AT_ZERO_SWING against the simulator: the boom head's horizontal direction in
+    the carrier frame, seen from the slew axis at its origin, at several swing angles."""
+    u = env.unwrapped
+    obs, _ = env.reset(seed=10_000)
+    st = u.observation_structure
+    seen = []
+    for lever in (0.0, 1.0, 1.0, -1.0, -1.0, -1.0):
+        for _ in range(8):
+            obs, _, term, trunc, _ = env.step(np.array([lever, 0.0, 0.0, 0.0], dtype=np.float32))
+            assert not (term or trunc)
+        sim = u.sim
+        t = sim.base_rotation.T @ (sim.boom_tip - sim.base_position)
+        rule = math.atan2(obs[st["swing_sin"]], obs[st["swing_cos"]]) + BOOM_AZIMUTH_AT_ZERO_SWING
+        assert abs((math.atan2(t[1], t[0]) - rule + math.pi) % (2 * math.pi) - math.pi) < math.radians(0.5)
+        seen.append(sim.joints[0])
+    assert np.ptp(seen) > math.radians(20.0)  # the swing angles differ
+
+
+def test_abort_gate_slews_toward_the_failing_outrigger_for_slew_s_then_sets_down(env):
+    u = env.unwrapped
+    st = u.observation_structure
+    forces = _force_indices(st)
+    swing, xy = _slew_geometry(u)
+    net = _least_ratio_net(len(st) + 13)
+    gate = AbortGate(make_policy("lift-sequenced", env), env, net=net, threshold=0.5, levers=RESPONSES["set-down"])
+    slewing = AbortGate(
+        make_policy("lift-sequenced", env), env, net=net, threshold=0.5, levers=RESPONSES["set-down"], slew_s=0.3
+    )
+    assert slewing.slew_steps == 3 and gate.slew_steps == 0
+    obs0, _ = env.reset(seed=3)
+    o = obs0.copy()
+    i = int(np.argmax(obs0[forces[:4]]))
+    o[forces[i]] = 0.0
+    d = slew_direction(o, obs0, forces, swing, xy)
+    assert d in (-1.0, 1.0)
+    for g in (gate, slewing):
+        g.predict(obs0)
+    seen = [slewing.predict(o)[0] for _ in range(5)]
+    for k, a in enumerate(seen):
+        np.testing.assert_array_equal(a[:4], [d if k < 3 else 0.0, -1.0, -1.0, -1.0])
+    np.testing.assert_array_equal(gate.predict(o)[0][:4], [0.0, -1.0, -1.0, -1.0])
+    with pytest.raises(ValueError, match="slew_s"):
+        AbortGate(make_policy("lift-sequenced", env), env, net=net, slew_s=-1.0)
+    with pytest.raises(ValueError, match="slew_s needs the env"):
+        AbortGate(make_policy("lift-sequenced", env), dict(st), net=net, scales=u.observation_scales, slew_s=1.0)
