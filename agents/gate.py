@@ -164,6 +164,18 @@ def slew_direction(obs, obs0, forces: np.ndarray, swing: tuple[int, int], suppor
     return 1.0 if ang >= 0.0 else -1.0
 
 
+def _slew_step(a: np.ndarray, m: dict, obs, obs0, forces, swing, supports_xy, n_steps: int) -> None:
+    """One triggered step of the swing in ``a`` (one action row): the direction decided once, on
+    the observation that triggers (kept in the episode memory ``m``), the lever held ``n_steps``
+    steps. Shared by :class:`AbortGate` and :func:`episode`, whose replays must match."""
+    if "slew" not in m:
+        m["slew"] = slew_direction(obs, obs0, forces, swing, supports_xy)
+        m["slew_k"] = 0
+    if m["slew_k"] < n_steps:
+        a[0] = m["slew"]
+        m["slew_k"] += 1
+
+
 def _slew_geometry(env: Any) -> tuple[tuple[int, int], np.ndarray]:
     """The swing's observation indices and the outriggers' carrier-frame positions of ``env``."""
     st = env.observation_structure
@@ -280,12 +292,7 @@ class AbortGate(TiltGuard):
         if self.slew_steps:
             for i, m in enumerate(memory):
                 if m.get("triggered"):
-                    if "slew" not in m:  # decided once, on the observation that triggers
-                        m["slew"] = slew_direction(obs[i], m["obs0"], self.forces, self._swing, self._supports_xy)
-                        m["slew_k"] = 0
-                    if m["slew_k"] < self.slew_steps:
-                        a[i, 0] = m["slew"]
-                        m["slew_k"] += 1
+                    _slew_step(a[i], m, obs[i], m["obs0"], self.forces, self._swing, self._supports_xy, self.slew_steps)
         return a
 
 
@@ -352,6 +359,7 @@ def episode(
     if n_slew:
         swing, xy = _slew_geometry(u)
         forces = _force_indices(u.observation_structure)
+    slew_memory: dict = {}
     k = 0
     while True:
         a = np.asarray(pol.predict(obs, deterministic=True)[0], dtype=np.float32).reshape(shape).copy()
@@ -359,10 +367,8 @@ def episode(
             a[:4] = 0.0
             for j, v in levers.items():
                 a[j] = v
-            if k == abort_step and n_slew:
-                slew = slew_direction(obs, rec_obs[0], forces, swing, xy)
-            if k < abort_step + n_slew:
-                a[0] = slew
+            if n_slew:
+                _slew_step(a, slew_memory, obs, rec_obs[0], forces, swing, xy, n_slew)
         obs, _r, term, trunc, info = env.step(a)
         k += 1
         rec_obs.append(obs)

@@ -20,11 +20,10 @@ Responses: names of ``agents.gate.GATE_RESPONSES`` (``agents.scripted.RESPONSES`
 ``set-down-slew``, which swings toward the failing outrigger first, for S seconds as
 ``set-down-slew:S``) or JSON lever maps
 (``'{"1": -1, "3": -1}'``), items separated by ``;`` (``'set-down;{"1": -1, "3": -1}'``), names
-also by ``,``. It prints, per
-response, the overturns, successes and the task's score (50 a success, 100 an overturn) over the
-scenarios; an untriggered scenario keeps its base outcome. With several responses a last line
-gives the best of them per scenario (privileged: the choice knows the outcomes). About 40 s per
-response and 100 triggered scenarios on two workers.
+also by ``,``. It prints, per response, the overturns, successes and the task's score (50 a
+success, 100 an overturn) over the scenarios; an untriggered scenario keeps its base outcome.
+With several responses a last line gives the best of them per scenario (privileged: the choice
+knows the outcomes). About 40 s per response and 100 triggered scenarios on two workers.
 
 ``--search ITERS`` (privileged, the ceiling of any response after the trigger): in every triggered
 scenario that each response overturns, the cross-entropy method searches open-loop valve
@@ -165,13 +164,22 @@ def _searched(env_id, seed, trig, start, iters):
 
 
 def slew_seconds(name: str) -> float:
-    """The swing seconds of a response name: ``SLEW_RESPONSES``' own, or S of ``NAME:S``; 0 for the others."""
+    """The swing seconds of a response name: ``SLEW_RESPONSES``' own, or S of ``NAME:S``; 0 for the
+    others. A bad S raises ValueError."""
     from agents.gate import SLEW_RESPONSES
 
-    base, _, sec = name.partition(":")
-    if base in SLEW_RESPONSES:
-        return float(sec) if sec else SLEW_RESPONSES[base]
-    return 0.0
+    base, colon, sec = name.partition(":")
+    if base not in SLEW_RESPONSES:
+        return 0.0
+    if not colon:
+        return SLEW_RESPONSES[base]
+    try:
+        value = float(sec)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ValueError(f"--responses: {name!r} needs a swing time in seconds >= 0 after the ':'")
+    return value
 
 
 def _aborted(env_id, seed, trig, responses):
@@ -208,14 +216,9 @@ def parse_responses(spec: str) -> dict[str, dict[int, float]]:
             out[item] = levers
             continue
         for name in (n.strip() for n in item.split(",") if n.strip()):
-            base, colon, sec = name.partition(":")
+            base, colon, _ = name.partition(":")
             if colon and base in SLEW_RESPONSES:  # NAME:S, the swing for S seconds
-                try:
-                    ok = math.isfinite(float(sec)) and float(sec) >= 0.0
-                except ValueError:
-                    ok = False
-                if not ok:
-                    raise ValueError(f"--responses: {name!r} needs a swing time in seconds >= 0 after the ':'")
+                slew_seconds(name)  # checks S
                 out[name] = dict(RESPONSES[base])
                 continue
             if name not in RESPONSES:
