@@ -148,7 +148,8 @@ def bundled_policy(env_id: str) -> str | None:
 def default_policies(env_id: str) -> str:
     """The scripted responses for the env and its bundled policy (:func:`bundled_policy`)."""
     recover = "no-action,stop,drop-load,raise-boom,retract-raise"
-    names = recover if "Recover" in env_id else "lift,lift-limited,lift-sequenced,lift-guarded,lift-guarded-down"
+    lift = "lift,lift-limited,lift-sequenced,lift-guarded,lift-guarded-down,lift-guarded-slew"
+    names = recover if "Recover" in env_id else lift
     bundled = bundled_policy(env_id)
     return names + (f",{bundled}" if bundled else "")
 

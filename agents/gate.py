@@ -13,7 +13,7 @@ probability that the lift is heading for an overturn exceeds ``threshold`` (latc
 episode), does what the tilt guard does: every valve closed and a response's levers set
 (``GATE_RESPONSES``: the winch full out, ``set-down``, the boom down and the telescope in as
 well, or ``set-down-slew``, that with the swing full toward the failing outrigger for the first
-second, ``SLEW_S``), the load to the ground. The classifier (:class:`GateNet`, a small MLP
+second, :data:`agents.scripted.SLEW_S`), the load to the ground. The classifier (:class:`GateNet`, a small MLP
 in numpy) reads :func:`gate_features`: the observation, and the support forces against the
 episode's first observation.
 
@@ -54,7 +54,9 @@ from typing import Any
 
 import numpy as np
 
-from agents.scripted import RESPONSES, WINCH_OUT, TiltGuard
+from agents.scripted import LOADED_AT_START, RESPONSES, SLEW_RESPONSES, WINCH_OUT, TiltGuard, slew_step
+from agents.scripted import slew_geometry as _slew_geometry
+from agents.scripted import support_force_indices as _force_indices
 
 #: the gate's format (gate.json's ``format``): 2 adds ``slew_s`` (the response's swing seconds)
 GATE_FORMAT = 2
@@ -71,42 +73,11 @@ VISIBLE_TILT_DEG = 1.0
 #: the thresholds :func:`tune` tries
 THRESHOLDS = (0.5, 0.8, 0.9, 0.95, 0.98, 0.99, 0.993, 0.995, 0.997, 0.998, 0.999)
 THRESHOLDS += (0.9995, 0.9998, 0.9999, 0.99995, 0.99999)  # the top: a late trigger with set-down
-#: a support counts as loaded at the start above this force (scaled observation units: 0.25 machine
-#: weights a unit, so about 1 % of the machine weight)
-LOADED_AT_START = 0.05
 #: the ratio features' cap
 RATIO_CAP = 3.0
-#: the ``set-down-slew`` response: ``set-down`` (boom down, telescope in, winch out) with the
-#: swing full toward the failing outrigger (:func:`slew_direction`) for the first ``SLEW_S``
-#: seconds after the trigger. Found where ``set-down`` fails: a search over valve schedules from
-#: the trigger on (``benchmarks/check_lift_responses.py --search``, privileged, per scenario)
-#: saved about half of the scenarios ``set-down`` loses behind a perfect trigger (22 of 35 on the
-#: three sets of 2,000), nearly all by swinging hard in the first second, and by the swing
-#: itself: in a scratch analysis of 21 such saves, the same schedules with the swing zeroed kept
-#: 4, with it reversed 2, and the way that saved was toward the failing outrigger where it lay
-#: within about 45 deg of the boom. Why is not analysed (one reading: the swing's start drags
-#: the hook behind the boom, so the rope pulls the boom head back from the failing corner while
-#: the load comes down). Chosen on the model-selection scenarios only, behind the bundled gate's
-#: trigger (``python benchmarks/check_lift_responses.py --trigger
-#: gate:agents/pretrained/CraneLift-v1:0.999 --responses
-#: set-down,set-down-slew:0.5,set-down-slew:0.8,set-down-slew,set-down-slew:1.2,set-down-slew:1.5``):
-#: 12 overturns of the 2,000 with ``set-down``, with the swing for 0.5 / 0.8 / 1.0 / 1.2 / 1.5 s
-#: 12 / 10 / 8 / 8 / 10 (the shorter of the tie taken), successes 1,841 in each.
-SLEW_S = 1.0
-#: a loaded outrigger counts as failing once its force is below this share of its start value
-FAILING_FORCE_SHARE = 0.8
-#: rad, the boom's azimuth in the carrier frame at swing angle q7 = 0 (the boom over the rear)
-BOOM_AZIMUTH_AT_ZERO_SWING = math.pi
 #: the gate's responses: ``agents.scripted.RESPONSES`` and ``set-down-slew`` (its levers here,
 #: its slew seconds in ``SLEW_RESPONSES``)
 GATE_RESPONSES = {**RESPONSES, "set-down-slew": dict(RESPONSES["set-down"])}
-SLEW_RESPONSES = {"set-down-slew": SLEW_S}
-
-
-def _force_indices(structure: dict) -> np.ndarray:
-    from crane_env.physics.model import SUPPORT_NAMES
-
-    return np.array([structure[f"force_{n}"] for n in SUPPORT_NAMES], dtype=np.int64)
 
 
 def feature_names(structure: dict) -> list[str]:
@@ -133,54 +104,6 @@ def gate_features(obs: np.ndarray, obs0: np.ndarray, forces: np.ndarray) -> np.n
     ratio = np.clip(f[:, :4] / np.maximum(out0, 1.0e-3), 0.0, RATIO_CAP)
     least = np.where(out0 > LOADED_AT_START, ratio, RATIO_CAP).min(axis=1, keepdims=True)
     return np.hstack([o, d, ratio, least])
-
-
-def failing_outrigger(obs: np.ndarray, obs0: np.ndarray, forces: np.ndarray) -> int:
-    """The outrigger (0-3) whose ground is failing, read from one observation against the
-    episode's first: of the outriggers loaded at the start whose force is now below
-    ``FAILING_FORCE_SHARE`` of its start value, the one that carried most (the ground fails
-    under a loaded outrigger, and the crane tipping toward it unloads the one across, which
-    started lighter); -1 where none qualifies."""
-    f, f0 = np.asarray(obs, dtype=np.float64)[forces[:4]], np.asarray(obs0, dtype=np.float64)[forces[:4]]
-    falling = (f0 > LOADED_AT_START) & (f < FAILING_FORCE_SHARE * f0)
-    if not falling.any():
-        return -1
-    return int(np.argmax(np.where(falling, f0, -np.inf)))
-
-
-def slew_direction(obs, obs0, forces: np.ndarray, swing: tuple[int, int], supports_xy: np.ndarray) -> float:
-    """``set-down-slew``'s swing lever: +1 (counter-clockwise from above) or -1, the way that
-    turns the boom toward the failing outrigger (:func:`failing_outrigger`) by the shorter arc,
-    0 where none is failing. ``swing``: the observation indices of sin and cos of the swing
-    angle q7; ``supports_xy``: (4, 2) the outriggers' positions in the carrier frame, m (the
-    slew axis at the origin)."""
-    k = failing_outrigger(obs, obs0, forces)
-    if k < 0:
-        return 0.0
-    o = np.asarray(obs, dtype=np.float64)
-    boom = math.atan2(o[swing[0]], o[swing[1]]) + BOOM_AZIMUTH_AT_ZERO_SWING
-    ang = math.atan2(supports_xy[k, 1], supports_xy[k, 0]) - boom
-    ang = (ang + math.pi) % (2.0 * math.pi) - math.pi
-    return 1.0 if ang >= 0.0 else -1.0
-
-
-def _slew_step(a: np.ndarray, m: dict, obs, obs0, forces, swing, supports_xy, n_steps: int) -> None:
-    """One triggered step of the swing in ``a`` (one action row): the direction decided once, on
-    the observation that triggers (kept in the episode memory ``m``), the lever held ``n_steps``
-    steps. Shared by :class:`AbortGate` and :func:`episode`, whose replays must match."""
-    if "slew" not in m:
-        m["slew"] = slew_direction(obs, obs0, forces, swing, supports_xy)
-        m["slew_k"] = 0
-    if m["slew_k"] < n_steps:
-        a[0] = m["slew"]
-        m["slew_k"] += 1
-
-
-def _slew_geometry(env: Any) -> tuple[tuple[int, int], np.ndarray]:
-    """The swing's observation indices and the outriggers' carrier-frame positions of ``env``."""
-    st = env.observation_structure
-    xy = np.array([sp.position[:2] for sp in env.base_model.supports[:4]], dtype=np.float64)
-    return (st["swing_sin"], st["swing_cos"]), xy
 
 
 @dataclass(frozen=True)
@@ -257,22 +180,11 @@ class AbortGate(TiltGuard):
         slew_s: float = 0.0,
         **kw,
     ):
-        super().__init__(operator, env_or_structure, levers=levers, **kw)
-        if not (math.isfinite(slew_s) and slew_s >= 0.0):
-            raise ValueError(f"slew_s must be finite and >= 0, got {slew_s!r}")
-        self.slew_steps = 0
-        if slew_s > 0.0:
-            env = self.obs.env
-            if env is None:
-                raise ValueError("slew_s needs the env (its control period and outriggers), not a structure alone")
-            env = getattr(env, "unwrapped", env)
-            self.slew_steps = int(round(slew_s / env.dt))
-            self._swing, self._supports_xy = _slew_geometry(env)
+        super().__init__(operator, env_or_structure, levers=levers, slew_s=slew_s, **kw)
         if not isinstance(net, GateNet):
             raise ValueError(f"net must be a GateNet, got {type(net).__name__}")
         if not (math.isfinite(threshold) and 0.0 < threshold < 1.0):
             raise ValueError(f"threshold must be in (0, 1), got {threshold!r}")
-        self.forces = _force_indices(self.obs.structure)
         if net.n_features != self.obs.n_obs + 13:
             raise ValueError(f"net takes {net.n_features} features, this observation gives {self.obs.n_obs + 13}")
         self.net = net
@@ -280,20 +192,10 @@ class AbortGate(TiltGuard):
         self.probabilities = np.zeros(0)
 
     def _act(self, obs, memory):
-        a = self._inner.copy()
-        obs0 = np.empty_like(obs)
-        for i, m in enumerate(memory):
-            if "obs0" not in m:
-                m["obs0"] = obs[i].copy()
-            obs0[i] = m["obs0"]
+        obs0 = self._first_observations(obs, memory)
         p = self.net.probability(gate_features(obs, obs0, self.forces))
         self.probabilities = p
-        a = self._respond(a, p > self.threshold, memory)
-        if self.slew_steps:
-            for i, m in enumerate(memory):
-                if m.get("triggered"):
-                    _slew_step(a[i], m, obs[i], m["obs0"], self.forces, self._swing, self._supports_xy, self.slew_steps)
-        return a
+        return self._respond(self._inner.copy(), p > self.threshold, memory, obs)
 
 
 def save_gate(folder: str, net: GateNet, meta: dict) -> None:
@@ -368,7 +270,7 @@ def episode(
             for j, v in levers.items():
                 a[j] = v
             if n_slew:
-                _slew_step(a, slew_memory, obs, rec_obs[0], forces, swing, xy, n_slew)
+                slew_step(a, slew_memory, obs, rec_obs[0], forces, swing, xy, n_slew)
         obs, _r, term, trunc, info = env.step(a)
         k += 1
         rec_obs.append(obs)

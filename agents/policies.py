@@ -14,6 +14,8 @@ from agents.scripted import (
     SCRIPTED,
     SET_DOWN,
     SET_DOWN_TILT_DEG,
+    SLEW_S,
+    SLEW_TILT_DEG,
     LiftOperator,
     LoadChartLimiter,
     LoadMomentLimiter,
@@ -22,7 +24,15 @@ from agents.scripted import (
 )
 
 #: every policy name make_policy knows
-POLICY_NAMES = (*SCRIPTED, "lift-limited", "lift-guarded", "lift-guarded-down", "lift-limited-v0", "oracle")
+POLICY_NAMES = (
+    *SCRIPTED,
+    "lift-limited",
+    "lift-guarded",
+    "lift-guarded-down",
+    "lift-guarded-slew",
+    "lift-limited-v0",
+    "oracle",
+)
 ALGOS = ("ppo", "sac", "td3")
 
 
@@ -190,6 +200,7 @@ def make_policy(name_or_path: str, env: Any, **kw):
     (:class:`~agents.scripted.SequencedLiftOperator`, its boom motions in a radius-safe order), ``lift-guarded``
     (lift-sequenced behind :class:`~agents.scripted.TiltGuard`: the load lowered once tilting 3 deg),
     ``lift-guarded-down`` (the same guard setting the load down: boom down, telescope in, winch out),
+    ``lift-guarded-slew`` (that with the swing toward the failing outrigger for the first second),
     ``lift-limited-v0``
     (behind the v0 limiter on the dynamic stability margin, :class:`~agents.scripted.LoadMomentLimiter`,
     for comparisons); a folder with a ``gate.json`` a learned abort gate over its scripted base
@@ -209,6 +220,9 @@ def make_policy(name_or_path: str, env: Any, **kw):
         return TiltGuard(SequencedLiftOperator(env), env, **kw)
     if name == "lift-guarded-down":
         kw = {"threshold_deg": SET_DOWN_TILT_DEG, "levers": SET_DOWN, **kw}
+        return TiltGuard(SequencedLiftOperator(env), env, **kw)
+    if name == "lift-guarded-slew":
+        kw = {"threshold_deg": SLEW_TILT_DEG, "levers": SET_DOWN, "slew_s": SLEW_S, **kw}
         return TiltGuard(SequencedLiftOperator(env), env, **kw)
     if name == "lift-limited-v0":
         return LoadMomentLimiter(LiftOperator(env), env, **kw)

@@ -701,12 +701,98 @@ class LoadChartLimiter(_Limiter):
 WINCH_OUT = {3: -1.0}
 SET_DOWN = {1: -1.0, 2: -1.0, 3: -1.0}
 RESPONSES = {"winch-out": WINCH_OUT, "set-down": SET_DOWN}
+#: s, the ``set-down-slew`` response: ``set-down`` with the swing full toward the failing
+#: outrigger (:func:`slew_direction`) for the first ``SLEW_S`` seconds after the trigger. Found
+#: where ``set-down`` fails: a search over valve schedules from the trigger on
+#: (``benchmarks/check_lift_responses.py --search``, privileged, per scenario) saved about half
+#: of the scenarios ``set-down`` loses behind a perfect trigger (22 of 35 on the three sets of
+#: 2,000), nearly all by swinging hard in the first second, and by the swing itself: in a
+#: scratch analysis of 21 such saves, the same schedules with the swing zeroed kept 4, with it
+#: reversed 2, and the way that saved was toward the failing outrigger where it lay within about
+#: 45 deg of the boom. Why is not analysed (one reading: the swing's start drags the hook behind
+#: the boom, so the rope pulls the boom head back from the failing corner while the load comes
+#: down). Chosen on the model-selection scenarios only, behind the first bundled gate's trigger
+#: (``python benchmarks/check_lift_responses.py --trigger gate:FOLDER:0.999 --responses
+#: set-down,set-down-slew:0.5,set-down-slew:0.8,set-down-slew,set-down-slew:1.2,set-down-slew:1.5``):
+#: 12 overturns of the 2,000 with ``set-down``, with the swing for 0.5 / 0.8 / 1.0 / 1.2 / 1.5 s
+#: 12 / 10 / 8 / 8 / 10 (the shorter of the tie taken), successes 1,841 in each.
+SLEW_S = 1.0
+#: the responses' swing seconds (the others: none)
+SLEW_RESPONSES = {"set-down-slew": SLEW_S}
+#: a support counts as loaded at the start above this force (scaled observation units: 0.25
+#: machine weights a unit, so about 1 % of the machine weight)
+LOADED_AT_START = 0.05
+#: a loaded outrigger counts as failing once its force is below this share of its start value
+FAILING_FORCE_SHARE = 0.8
+#: rad, the boom's azimuth in the carrier frame at swing angle q7 = 0 (the boom over the rear)
+BOOM_AZIMUTH_AT_ZERO_SWING = math.pi
 #: deg, ``lift-guarded-down``'s trigger: the best of the task's score (50 a success, 100 an
 #: overturn) on the model-selection scenarios. Overturns / successes of the 2,000 at 2, 3, 4, 5, 6,
 #: 8, 10, 12 and 15 deg: 9 / 1734, 9 / 1782, 11 / 1796, 14 / 1812, 15 / 1816, 19 / 1830,
 #: 23 / 1840, 30 / 1846, 49 / 1850 (``python benchmarks/check_lift_responses.py --trigger
 #: guard:D --responses set-down``; lift-sequenced alone 78 / 1854)
 SET_DOWN_TILT_DEG = 10.0
+#: deg, ``lift-guarded-slew``'s trigger (the tilt guard with ``set-down-slew``), chosen the same
+#: way. Overturns / successes of the 2,000 at 2, 3, 4, 5, 6, 8, 10, 12 and 15 deg: 6 / 1728,
+#: 10 / 1777, 13 / 1794, 14 / 1810, 12 / 1816, 14 / 1830, 21 / 1840, 29 / 1845, 52 / 1850
+#: (``python benchmarks/check_lift_responses.py --trigger guard:D --responses set-down-slew``)
+SLEW_TILT_DEG = 8.0
+
+
+def support_force_indices(structure: dict) -> np.ndarray:
+    """The observation indices of the eight support forces (the four outriggers first)."""
+    from crane_env.physics.model import SUPPORT_NAMES
+
+    return np.array([structure[f"force_{n}"] for n in SUPPORT_NAMES], dtype=np.int64)
+
+
+def failing_outrigger(obs: np.ndarray, obs0: np.ndarray, forces: np.ndarray) -> int:
+    """The outrigger (0-3) whose ground is failing, read from one observation against the
+    episode's first: of the outriggers loaded at the start whose force is now below
+    ``FAILING_FORCE_SHARE`` of its start value, the one that carried most (the ground fails
+    under a loaded outrigger, and the crane tipping toward it unloads the one across, which
+    started lighter); -1 where none qualifies."""
+    f, f0 = np.asarray(obs, dtype=np.float64)[forces[:4]], np.asarray(obs0, dtype=np.float64)[forces[:4]]
+    falling = (f0 > LOADED_AT_START) & (f < FAILING_FORCE_SHARE * f0)
+    if not falling.any():
+        return -1
+    return int(np.argmax(np.where(falling, f0, -np.inf)))
+
+
+def slew_direction(obs, obs0, forces: np.ndarray, swing: tuple[int, int], supports_xy: np.ndarray) -> float:
+    """``set-down-slew``'s swing lever: +1 (counter-clockwise from above) or -1, the way that
+    turns the boom toward the failing outrigger (:func:`failing_outrigger`) by the shorter arc,
+    0 where none is failing. ``swing``: the observation indices of sin and cos of the swing
+    angle q7; ``supports_xy``: (4, 2) the outriggers' positions in the carrier frame, m (the
+    slew axis at the origin)."""
+    k = failing_outrigger(obs, obs0, forces)
+    if k < 0:
+        return 0.0
+    o = np.asarray(obs, dtype=np.float64)
+    boom = math.atan2(o[swing[0]], o[swing[1]]) + BOOM_AZIMUTH_AT_ZERO_SWING
+    ang = math.atan2(supports_xy[k, 1], supports_xy[k, 0]) - boom
+    ang = (ang + math.pi) % (2.0 * math.pi) - math.pi
+    return 1.0 if ang >= 0.0 else -1.0
+
+
+def slew_step(a: np.ndarray, m: dict, obs, obs0, forces, swing, supports_xy, n_steps: int) -> None:
+    """One triggered step of the swing in ``a`` (one action row): the direction decided once, on
+    the observation that triggers (kept in the episode memory ``m``), the lever held ``n_steps``
+    steps. Shared by :class:`TiltGuard` (and so the learned gate) and the gate's replay
+    :func:`agents.gate.episode`, whose outcomes must match."""
+    if "slew" not in m:
+        m["slew"] = slew_direction(obs, obs0, forces, swing, supports_xy)
+        m["slew_k"] = 0
+    if m["slew_k"] < n_steps:
+        a[0] = m["slew"]
+        m["slew_k"] += 1
+
+
+def slew_geometry(env: Any) -> tuple[tuple[int, int], np.ndarray]:
+    """The swing's observation indices and the outriggers' carrier-frame positions (m) of ``env``."""
+    st = env.observation_structure
+    xy = np.array([sp.position[:2] for sp in env.base_model.supports[:4]], dtype=np.float64)
+    return (st["swing_sin"], st["swing_cos"]), xy
 
 
 class TiltGuard(_Limiter):
@@ -716,7 +802,9 @@ class TiltGuard(_Limiter):
     an operator sets a load down when the crane starts to tip. That gives the lift up (no
     success) to keep the crane. ``triggered`` says, per batch row, whether it has acted.
     ``lift-guarded-down`` is the same guard with the ``SET_DOWN`` response (the boom down and the
-    telescope in as well) at ``SET_DOWN_TILT_DEG``.
+    telescope in as well) at ``SET_DOWN_TILT_DEG``; ``lift-guarded-slew`` with ``set-down-slew``
+    (``slew_s`` = ``SLEW_S``: ``set-down`` with the swing full toward the failing outrigger for
+    the first second, :func:`slew_direction`; it needs the env) at ``SLEW_TILT_DEG``.
 
     ``lift-guarded`` is :class:`SequencedLiftOperator` behind it at 3 deg: tuned on the
     model-selection seeds 10000-10299 only (``python evaluate.py --env CraneLift-v1 --policies
@@ -735,6 +823,7 @@ class TiltGuard(_Limiter):
         scales: Any = None,
         threshold_deg: float = 3.0,
         levers: dict[int, float] | None = None,
+        slew_s: float = 0.0,
         **kw,
     ):
         super().__init__(operator, env_or_structure, scales, **kw)
@@ -744,18 +833,43 @@ class TiltGuard(_Limiter):
         for j, v in levers.items():
             if j not in (0, 1, 2, 3) or not (math.isfinite(v) and -1.0 <= v <= 1.0):
                 raise ValueError(f"levers must map valve indices 0-3 to levels in [-1, 1], got {levers!r}")
+        if not (math.isfinite(slew_s) and slew_s >= 0.0):
+            raise ValueError(f"slew_s must be finite and >= 0, got {slew_s!r}")
         self.threshold = math.radians(threshold_deg)
         self.levers = levers
+        self.forces = support_force_indices(self.obs.structure)
+        self.slew_steps = 0
+        if slew_s > 0.0:
+            env = self.obs.env
+            if env is None:
+                raise ValueError("slew_s needs the env (its control period and outriggers), not a structure alone")
+            env = getattr(env, "unwrapped", env)
+            self.slew_steps = int(round(slew_s / env.dt))
+            self._swing, self._supports_xy = slew_geometry(env)
 
     def triggered(self) -> list[bool]:
         return [bool(m.get("triggered")) for m in self._memory]
 
     def _act(self, obs, memory):
-        return self._respond(self._inner.copy(), self.obs.tilt(obs) > self.threshold, memory)
+        if self.slew_steps:
+            self._first_observations(obs, memory)
+        return self._respond(self._inner.copy(), self.obs.tilt(obs) > self.threshold, memory, obs)
 
-    def _respond(self, a, fire, memory):
+    @staticmethod
+    def _first_observations(obs, memory) -> np.ndarray:
+        """(batch, n) each row's first observation of its episode (kept in its memory as ``obs0``)."""
+        obs0 = np.empty_like(obs)
+        for i, m in enumerate(memory):
+            if "obs0" not in m:
+                m["obs0"] = obs[i].copy()
+            obs0[i] = m["obs0"]
+        return obs0
+
+    def _respond(self, a, fire, memory, obs=None):
         """Latch the rows whose ``fire`` is set; every valve closed and the levers set in the
-        latched rows of the actions ``a`` (batch, n)."""
+        latched rows of the actions ``a`` (batch, n), and with ``slew_s`` the swing toward the
+        failing outrigger first (:func:`slew_step`, read off ``obs`` against each row's first
+        observation)."""
         self.blocked = []
         for i, m in enumerate(memory):
             if fire[i]:
@@ -764,6 +878,8 @@ class TiltGuard(_Limiter):
                 a[i, :4] = 0.0
                 for j, v in self.levers.items():
                     a[i, j] = v
+                if self.slew_steps:
+                    slew_step(a[i], m, obs[i], m["obs0"], self.forces, self._swing, self._supports_xy, self.slew_steps)
             self.blocked.append(bool(m.get("triggered")))
         return a
 

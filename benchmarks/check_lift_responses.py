@@ -196,7 +196,7 @@ def _aborted(env_id, seed, trig, responses):
 def parse_responses(spec: str) -> dict[str, dict[int, float]]:
     """``--responses``: items separated by ';', each a JSON lever map (``{"1": -1, "3": -1}``,
     valve index to lever in [-1, 1]) or ','-separated names of ``agents.gate.GATE_RESPONSES``
-    (``set-down-slew`` swings first for :data:`agents.gate.SLEW_S`, ``set-down-slew:S`` for S
+    (``set-down-slew`` swings first for :data:`agents.scripted.SLEW_S`, ``set-down-slew:S`` for S
     seconds); name -> levers."""
     from agents.gate import GATE_RESPONSES as RESPONSES
     from agents.gate import SLEW_RESPONSES

@@ -12,7 +12,6 @@ import pytest
 
 import crane_env  # noqa: F401
 from agents.gate import (
-    BOOM_AZIMUTH_AT_ZERO_SWING,
     GATE_RESPONSES,
     SLEW_RESPONSES,
     AbortGate,
@@ -22,7 +21,6 @@ from agents.gate import (
     choose,
     dataset,
     episode,
-    failing_outrigger,
     feature_names,
     first_triggers,
     fit,
@@ -30,10 +28,9 @@ from agents.gate import (
     labels,
     load_gate,
     save_gate,
-    slew_direction,
 )
 from agents.policies import make_policy
-from agents.scripted import RESPONSES
+from agents.scripted import BOOM_AZIMUTH_AT_ZERO_SWING, RESPONSES, failing_outrigger, slew_direction
 from crane_env.physics.model import SUPPORT_NAMES
 
 
@@ -431,3 +428,37 @@ def test_abort_gate_slews_toward_the_failing_outrigger_for_slew_s_then_sets_down
         AbortGate(make_policy("lift-sequenced", env), env, net=net, slew_s=-1.0)
     with pytest.raises(ValueError, match="slew_s needs the env"):
         AbortGate(make_policy("lift-sequenced", env), dict(st), net=net, scales=u.observation_scales, slew_s=1.0)
+
+
+def test_lift_guarded_slew_is_the_tilt_guard_with_the_gates_swing(env):
+    """``lift-guarded-slew``: nothing below SLEW_TILT_DEG of tilt; past it (latched) set-down with
+    the swing toward the failing outrigger for SLEW_S, the same step as the gate's."""
+    from agents.scripted import SET_DOWN, SLEW_S, SLEW_TILT_DEG, TiltGuard
+
+    u = env.unwrapped
+    st = u.observation_structure
+    forces = _force_indices(st)
+    swing, xy = _slew_geometry(u)
+    guard = make_policy("lift-guarded-slew", env)
+    assert isinstance(guard, TiltGuard) and guard.levers == SET_DOWN
+    assert guard.slew_steps == round(SLEW_S / u.dt) == 10
+    assert guard.threshold == pytest.approx(math.radians(SLEW_TILT_DEG))
+    obs0, _ = env.reset(seed=3)
+    guard.reset()
+    o = obs0.copy()
+    i = int(np.argmax(obs0[forces[:4]]))
+    o[forces[i]] = 0.0
+    d = slew_direction(o, obs0, forces, swing, xy)
+    assert d in (-1.0, 1.0)
+    roll = st["base_roll"]
+    guard.predict(obs0)  # the episode's first observation, kept for the forces
+    o[roll] = math.radians(SLEW_TILT_DEG - 0.5) / u.observation_scales[roll]
+    guard.predict(o)
+    assert guard.triggered() == [False]
+    o[roll] = math.radians(SLEW_TILT_DEG + 0.5) / u.observation_scales[roll]
+    seen = [guard.predict(o)[0] for _ in range(12)]
+    assert guard.triggered() == [True]
+    for k, a in enumerate(seen):
+        np.testing.assert_array_equal(a[:4], [d if k < 10 else 0.0, -1.0, -1.0, -1.0])
+    o[roll] = 0.0  # latched
+    np.testing.assert_array_equal(guard.predict(o)[0][:4], [0.0, -1.0, -1.0, -1.0])
