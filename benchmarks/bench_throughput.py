@@ -19,8 +19,10 @@ Action sequences (the ``breakdown`` lines, CraneRecover-v0, one env): ``random``
 [-1, 1] every step), ``smooth`` (an Ornstein-Uhlenbeck process, what a trained Gaussian policy
 looks like), ``bang-bang`` (each lever at -1 or +1, switched at random every 0.5 s on average),
 ``held`` (constant levers per episode). For each: microseconds per env step in the physics
-(``Simulator.control``), in the rest of the env step (observation, reward, info, checks), the
-physics steps and the integrator's event substeps per control step.
+(``Simulator.control``), in the rest of the env step (observation, reward, info, checks) and in
+the resets (the scenario's sampling and statics, Python, spread over the steps; with the mean
+reset in ms and the steps per episode), the physics steps and the integrator's event substeps
+per control step.
 
 ``physics of 2 envs in turns / one after the other``: the compiled physics alone of two envs
 stepped in turns, as the batched env on one thread does, against one after the other, as one env
@@ -247,8 +249,10 @@ def ppo(total: int, kind: str, num_envs: int = 2, seed: int = 0) -> float:
 
 
 def breakdown(n_steps: int, seed: int = 0) -> dict[str, dict[str, float]]:
-    """Per action sequence: us per env step in the physics and in the rest, physics steps and
-    event substeps per control step (from the integrator's counters)."""
+    """Per action sequence: us per env step in the physics, in the rest of the step and in the
+    resets (spread over the steps; with the mean reset and episode length, episodes ended by
+    termination or at 300 steps), physics steps and event substeps per control step (from the
+    integrator's counters)."""
     import gymnasium as gym
 
     from crane_env.physics.state import EVENT_COUNTS
@@ -261,9 +265,9 @@ def breakdown(n_steps: int, seed: int = 0) -> dict[str, dict[str, float]]:
         acts = _actions(kind, n_steps, dim, rng)
         env.reset(seed=seed)
         sim = env.sim
-        t_phys = t_rest = 0.0
+        t_phys = t_rest = t_reset = 0.0
         counts = np.zeros(len(EVENT_COUNTS))
-        ep_len = 0
+        ep_len = episodes = 0
         for a in acts:
             if kind == "held" and ep_len == 0:
                 a_held = _actions("held", 1, dim, rng)[0]
@@ -282,9 +286,16 @@ def breakdown(n_steps: int, seed: int = 0) -> dict[str, dict[str, float]]:
             t_rest += (t1 - t0) + (t3 - t2)
             ep_len += 1
             if term or ep_len >= 300:
+                t4 = time.perf_counter()
                 env.reset()
+                t_reset += time.perf_counter() - t4
                 ep_len = 0
+                episodes += 1
         row = {"physics us/step": 1e6 * t_phys / n_steps, "env rest us/step": 1e6 * t_rest / n_steps}
+        # the resets (scenario sampling and the statics, Python) spread over the steps
+        row["reset us/step"] = 1e6 * t_reset / n_steps
+        row["reset ms"] = 1e3 * t_reset / max(episodes, 1)
+        row["steps per episode"] = n_steps / max(episodes, 1)
         for name, c in zip(EVENT_COUNTS, counts, strict=True):
             row[f"{name} per control step"] = c / n_steps
         out[kind] = row
