@@ -27,7 +27,9 @@ per control step.
 ``physics of 2 envs in turns / one after the other``: the compiled physics alone of two envs
 stepped in turns, as the batched env on one thread does, against one after the other, as one env
 doing the same work does (:func:`interleaved_physics`): whether switching simulators costs
-anything by itself.
+anything by itself. ``physics alone, 8 envs, 2 threads / 1 thread`` (:func:`threaded_physics`):
+the compiled physics of 8 envs on two threads against one, nothing else in the step, the ceiling
+of the batched env's threads.
 """
 
 from __future__ import annotations
@@ -205,6 +207,55 @@ def interleaved_physics(n_controls: int, repeats: int, seed: int = 0) -> tuple[f
     return float(np.median(ratios)), min(ratios), max(ratios)
 
 
+def threaded_physics(n_controls: int, repeats: int, num_sims: int = 8, seed: int = 0) -> tuple[float, float, float]:
+    """The physics alone of ``num_sims`` envs (``Simulator.control``, random valve voltages) on
+    two threads, each stepping its half, against one thread stepping all: the ceiling of the
+    batched env's threads with no Python around the physics (nothing else in the step, no
+    resets). Median and min-max over ``repeats`` back-to-back pairs; the end states are checked
+    bit-identical."""
+    import copy
+    from concurrent.futures import ThreadPoolExecutor
+
+    import gymnasium as gym
+
+    envs = [gym.make(ENV_ID).unwrapped for _ in range(num_sims)]
+    for i, e in enumerate(envs):
+        e.reset(seed=seed + i)
+    fs = envs[0].frame_skip
+    volts = np.random.default_rng(seed).uniform(-1, 1, (n_controls, num_sims, 4))
+    start = [copy.deepcopy(e.sim) for e in envs]
+
+    def steps(sims, idx):
+        for k in range(n_controls):
+            for i in idx:
+                sims[i].control(volts[k, i], fs)
+
+    with ThreadPoolExecutor(1) as pool:
+
+        def run(threads: int):
+            sims = [copy.deepcopy(x) for x in start]
+            t0 = time.perf_counter()
+            if threads == 1:
+                steps(sims, range(num_sims))
+            else:
+                f = pool.submit(steps, sims, range(1, num_sims, 2))
+                steps(sims, range(0, num_sims, 2))
+                f.result()
+            return time.perf_counter() - t0, sims
+
+        _, a = run(1)
+        _, b = run(2)
+        if not all(np.array_equal(x.x, y.x) for x, y in zip(a, b, strict=True)):
+            raise RuntimeError("threaded_physics: one and two threads ended in different states")
+        ratios = []
+        for r in range(repeats):
+            t = {}
+            for threads in (1, 2) if r % 2 == 0 else (2, 1):
+                t[threads] = run(threads)[0]
+            ratios.append(t[1] / t[2])
+    return float(np.median(ratios)), min(ratios), max(ratios)
+
+
 def hopper(n_steps: int, seed: int = 0) -> float | None:
     """Env steps per second of Gymnasium's Hopper-v5 under random actions (None without mujoco)."""
     import gymnasium as gym
@@ -353,6 +404,9 @@ def main(argv=None) -> int:
     med, lo, hi = interleaved_physics(max(20, n // 10), max(3, args.repeats))
     put("physics of 2 envs in turns / one after the other", med)
     print(f"physics of 2 envs in turns / one after the other, min-max: {lo:.2f}-{hi:.2f}")
+    med, lo, hi = threaded_physics(max(10, n // 20), max(3, args.repeats))
+    put("physics alone, 8 envs, 2 threads / 1 thread", med)
+    print(f"physics alone, 8 envs, 2 threads / 1 thread, min-max: {lo:.2f}-{hi:.2f}")
     h = hopper(n)
     if h is None:
         print("Hopper-v5: mujoco not installed (pip install -e '.[bench]')")
