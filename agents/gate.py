@@ -167,7 +167,7 @@ class AbortGate(TiltGuard):
     the winch full out): the tilt guard's response on a learned trigger. The first observation
     of each episode (batch row) is kept for the force features. With ``slew_s`` > 0 the swing
     goes full toward the failing outrigger for the first ``slew_s`` seconds after the trigger
-    (:func:`slew_direction`, decided on the triggering observation: ``set-down-slew``).
+    (:func:`agents.scripted.slew_direction`, decided on the triggering observation: ``set-down-slew``).
     ``probabilities`` holds the last call's; ``triggered`` says, per row, whether it has acted."""
 
     def __init__(
