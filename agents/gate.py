@@ -181,6 +181,7 @@ class AbortGate(TiltGuard):
         **kw,
     ):
         super().__init__(operator, env_or_structure, levers=levers, slew_s=slew_s, **kw)
+        self.forces = _force_indices(self.obs.structure)
         if not isinstance(net, GateNet):
             raise ValueError(f"net must be a GateNet, got {type(net).__name__}")
         if not (math.isfinite(threshold) and 0.0 < threshold < 1.0):

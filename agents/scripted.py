@@ -837,9 +837,9 @@ class TiltGuard(_Limiter):
             raise ValueError(f"slew_s must be finite and >= 0, got {slew_s!r}")
         self.threshold = math.radians(threshold_deg)
         self.levers = levers
-        self.forces = support_force_indices(self.obs.structure)
         self.slew_steps = 0
         if slew_s > 0.0:
+            self.forces = support_force_indices(self.obs.structure)
             env = self.obs.env
             if env is None:
                 raise ValueError("slew_s needs the env (its control period and outriggers), not a structure alone")
