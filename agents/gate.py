@@ -75,9 +75,9 @@ THRESHOLDS = (0.5, 0.8, 0.9, 0.95, 0.98, 0.99, 0.993, 0.995, 0.997, 0.998, 0.999
 THRESHOLDS += (0.9995, 0.9998, 0.9999, 0.99995, 0.99999)  # the top: a late trigger with set-down
 #: the ratio features' cap
 RATIO_CAP = 3.0
-#: the gate's responses: ``agents.scripted.RESPONSES`` and ``set-down-slew`` (its levers here,
-#: its slew seconds in ``SLEW_RESPONSES``)
-GATE_RESPONSES = {**RESPONSES, "set-down-slew": dict(RESPONSES["set-down"])}
+#: the gate's responses: ``agents.scripted.RESPONSES`` (``set-down-slew``'s swing seconds in
+#: ``agents.scripted.SLEW_RESPONSES``)
+GATE_RESPONSES = RESPONSES
 
 
 def feature_names(structure: dict) -> list[str]:

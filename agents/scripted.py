@@ -700,7 +700,8 @@ class LoadChartLimiter(_Limiter):
 #: the boom raised as well as the winch out, 32 with the telescope in and the winch out.
 WINCH_OUT = {3: -1.0}
 SET_DOWN = {1: -1.0, 2: -1.0, 3: -1.0}
-RESPONSES = {"winch-out": WINCH_OUT, "set-down": SET_DOWN}
+#: the responses by name: ``set-down-slew`` has ``set-down``'s levers, its swing seconds in ``SLEW_RESPONSES``
+RESPONSES = {"winch-out": WINCH_OUT, "set-down": SET_DOWN, "set-down-slew": SET_DOWN}
 #: s, the ``set-down-slew`` response: ``set-down`` with the swing full toward the failing
 #: outrigger (:func:`slew_direction`) for the first ``SLEW_S`` seconds after the trigger. Found
 #: where ``set-down`` fails: a search over valve schedules from the trigger on

@@ -163,6 +163,37 @@ def subproc(acts: np.ndarray, seed: int = 0) -> float:
     return _time_vec(venv, acts, venv.reset)
 
 
+def _physics_start(num_sims: int, n_controls: int, seed: int):
+    """(start simulators, frame skip, random valve voltages (n_controls, num_sims, 4)) of
+    ``num_sims`` CraneRecover-v0 envs reset to seeds ``seed + i``: the physics-only benchmarks' input."""
+    import copy
+
+    import gymnasium as gym
+
+    envs = [gym.make(ENV_ID).unwrapped for _ in range(num_sims)]
+    for i, e in enumerate(envs):
+        e.reset(seed=seed + i)
+    volts = np.random.default_rng(seed).uniform(-1, 1, (n_controls, num_sims, 4))
+    return [copy.deepcopy(e.sim) for e in envs], envs[0].frame_skip, volts
+
+
+def _paired_ratios(run, fast, slow, repeats: int, mismatch: str) -> tuple[float, float, float]:
+    """Throughput of ``run(fast)`` over ``run(slow)`` (``run(arg) -> (seconds, simulators)``):
+    median and min-max over ``repeats`` back-to-back pairs, the order swapped every repeat,
+    after checking both end in bit-identical states (else RuntimeError ``mismatch``)."""
+    _, a = run(fast)
+    _, b = run(slow)
+    if not all(np.array_equal(x.x, y.x) for x, y in zip(a, b, strict=True)):
+        raise RuntimeError(mismatch)
+    ratios = []
+    for r in range(repeats):
+        t = {}
+        for arg in (fast, slow) if r % 2 == 0 else (slow, fast):
+            t[arg] = run(arg)[0]
+        ratios.append(t[slow] / t[fast])
+    return float(np.median(ratios)), min(ratios), max(ratios)
+
+
 def interleaved_physics(n_controls: int, repeats: int, seed: int = 0) -> tuple[float, float, float]:
     """The physics alone of two envs (``Simulator.control``, CraneRecover-v0's random valve
     voltages), stepped in turns (as the batched env on one thread steps them) against one after
@@ -172,14 +203,7 @@ def interleaved_physics(n_controls: int, repeats: int, seed: int = 0) -> tuple[f
     no cache or predictor penalty from switching simulators."""
     import copy
 
-    import gymnasium as gym
-
-    envs = [gym.make(ENV_ID).unwrapped for _ in range(2)]
-    for i, e in enumerate(envs):
-        e.reset(seed=seed + i)
-    fs = envs[0].frame_skip
-    volts = np.random.default_rng(seed).uniform(-1, 1, (n_controls, 2, 4))
-    start = [copy.deepcopy(e.sim) for e in envs]
+    start, fs, volts = _physics_start(2, n_controls, seed)
 
     def run(turns: bool):
         sims = [copy.deepcopy(s) for s in start]
@@ -194,17 +218,7 @@ def interleaved_physics(n_controls: int, repeats: int, seed: int = 0) -> tuple[f
                     sims[i].control(volts[k, i], fs)
         return time.perf_counter() - t0, sims
 
-    _, a = run(True)
-    _, b = run(False)
-    if not all(np.array_equal(x.x, y.x) for x, y in zip(a, b, strict=True)):
-        raise RuntimeError("interleaved_physics: the two orders ended in different states")
-    ratios = []
-    for r in range(repeats):
-        t = {}
-        for turns in (True, False) if r % 2 == 0 else (False, True):
-            t[turns] = run(turns)[0]
-        ratios.append(t[False] / t[True])
-    return float(np.median(ratios)), min(ratios), max(ratios)
+    return _paired_ratios(run, True, False, repeats, "interleaved_physics: the two orders ended in different states")
 
 
 def threaded_physics(n_controls: int, repeats: int, num_sims: int = 8, seed: int = 0) -> tuple[float, float, float]:
@@ -216,14 +230,7 @@ def threaded_physics(n_controls: int, repeats: int, num_sims: int = 8, seed: int
     import copy
     from concurrent.futures import ThreadPoolExecutor
 
-    import gymnasium as gym
-
-    envs = [gym.make(ENV_ID).unwrapped for _ in range(num_sims)]
-    for i, e in enumerate(envs):
-        e.reset(seed=seed + i)
-    fs = envs[0].frame_skip
-    volts = np.random.default_rng(seed).uniform(-1, 1, (n_controls, num_sims, 4))
-    start = [copy.deepcopy(e.sim) for e in envs]
+    start, fs, volts = _physics_start(num_sims, n_controls, seed)
 
     def steps(sims, idx):
         for k in range(n_controls):
@@ -243,17 +250,7 @@ def threaded_physics(n_controls: int, repeats: int, num_sims: int = 8, seed: int
                 f.result()
             return time.perf_counter() - t0, sims
 
-        _, a = run(1)
-        _, b = run(2)
-        if not all(np.array_equal(x.x, y.x) for x, y in zip(a, b, strict=True)):
-            raise RuntimeError("threaded_physics: one and two threads ended in different states")
-        ratios = []
-        for r in range(repeats):
-            t = {}
-            for threads in (1, 2) if r % 2 == 0 else (2, 1):
-                t[threads] = run(threads)[0]
-            ratios.append(t[1] / t[2])
-    return float(np.median(ratios)), min(ratios), max(ratios)
+        return _paired_ratios(run, 2, 1, repeats, "threaded_physics: one and two threads ended in different states")
 
 
 def hopper(n_steps: int, seed: int = 0) -> float | None:

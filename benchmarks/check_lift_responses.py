@@ -16,9 +16,8 @@ of the base trajectory). Triggers:
   ``ALARM_WINDOW_S`` without one) in the scenarios ``lift-sequenced`` overturns, never in the
   others: a perfect classifier of those labels, the ceiling of a gate trained on them.
 
-Responses: names of ``agents.gate.GATE_RESPONSES`` (``agents.scripted.RESPONSES`` and
-``set-down-slew``, which swings toward the failing outrigger first, for S seconds as
-``set-down-slew:S``) or JSON lever maps
+Responses: names of ``agents.scripted.RESPONSES`` (``set-down-slew`` swings toward the failing
+outrigger first, for S seconds as ``set-down-slew:S``) or JSON lever maps
 (``'{"1": -1, "3": -1}'``), items separated by ``;`` (``'set-down;{"1": -1, "3": -1}'``), names
 also by ``,``. It prints, per response, the overturns, successes and the task's score (50 a
 success, 100 an overturn) over the scenarios; an untriggered scenario keeps its base outcome.
