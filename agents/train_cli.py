@@ -292,7 +292,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--n-envs",
         type=int,
         default=None,
-        help=f"parallel envs (default: n_envs of the yml, at most the {cpu_count()} CPUs this process may use)",
+        help=f"parallel envs (default: n_envs of the yml; with --vec-env subproc at most the {cpu_count()} CPUs "
+        "this process may use)",
     )
     p.add_argument(
         "--hyperparams",

@@ -248,16 +248,19 @@ def prepare(args: argparse.Namespace) -> dict[str, Any]:
     over = parse_mapping_items(args.hyperparams, "--hyperparams", env_id)
     hp = load_hyperparams(algo, env_id, args.hyperparams)
     check_hyperparams(algo, hp)
-    # n_envs: the command line, else an override, else the yml's capped at the CPU count
+    # n_envs: the command line, else an override, else the yml's; SubprocVecEnv's capped at the
+    # CPU count (a process a env), the batched env's not (its envs share min(n_envs, CPUs) threads)
     notes = []
     if args.n_envs is not None:
         n_envs = _positive_int("--n-envs", args.n_envs)
     elif "n_envs" in over:
         n_envs = int(hp["n_envs"])
-    else:
+    elif getattr(args, "vec_env", "batched") == "subproc":
         n_envs = min(int(base.get("n_envs", 1)), cpu_count())
         if n_envs < int(base.get("n_envs", 1)):
             notes.append(f"n_envs {n_envs}: the yml's {base['n_envs']} capped at the {cpu_count()} CPUs (--n-envs)")
+    else:
+        n_envs = int(base.get("n_envs", 1))
     timesteps = _positive_int("--timesteps", args.timesteps if args.timesteps is not None else hp["n_timesteps"])
     hp["n_envs"], hp["n_timesteps"] = n_envs, timesteps
     if args.eval_freq < 0 or args.checkpoint_freq < 0:

@@ -1,7 +1,8 @@
 """Throughput for RL, side by side in one run: env steps per second of one env, the batched
 vector env (1 and 2 threads), SB3's SubprocVecEnv, Gymnasium's Hopper-v5 (when mujoco is
 installed: ``pip install -e ".[bench]"``), and PPO training end to end with the batched env
-against SubprocVecEnv; plus where an env step's time goes under the action sequences RL
+against SubprocVecEnv (2 envs each, 8 envs each, and the batched env's 8 against SubprocVecEnv's 2:
+train.py's default now and before the batched env); plus where an env step's time goes under the action sequences RL
 produces.
 
 Run from the repository root::
@@ -412,16 +413,30 @@ def main(argv=None) -> int:
         put("one crane env / Hopper-v5 (per env step)", base / h)
         put("one crane env / Hopper-v5 (per simulated second: 0.1 s against 0.008 s a step)", base * 0.1 / (h * 0.008))
     if not args.no_ppo:
-        pbs, pss = [], []
+        # the same PPO (n_steps 256 an env, batch 128: the gradient steps per timestep do not depend
+        # on the env count) on 2 and on 8 envs (the yml's n_envs, train.py's default with the
+        # batched env); SubprocVecEnv on 2 envs is train.py's default before the batched env
+        runs = [("batched", 2), ("subproc", 2), ("batched", 8), ("subproc", 8)]
+        tps: dict[tuple[str, int], list[float]] = {r: [] for r in runs}
         for r in range(args.repeats):
-            for kind in ("batched", "subproc") if r % 2 == 0 else ("subproc", "batched"):
-                (pbs if kind == "batched" else pss).append(ppo(n_ppo, kind))
-        put("PPO, batched 2 envs (timesteps/s)", float(np.median(pbs)))
-        put("PPO, SubprocVecEnv 2 envs (timesteps/s)", float(np.median(pss)))
-        ratios = [b / p for b, p in zip(pbs, pss, strict=True)]
-        put("PPO batched / SubprocVecEnv", float(np.median(ratios)))
-        if args.repeats > 1:
-            print(f"PPO batched / SubprocVecEnv, min-max over {args.repeats}: {min(ratios):.2f}-{max(ratios):.2f}")
+            for kind, k in runs if r % 2 == 0 else runs[::-1]:
+                tps[kind, k].append(ppo(n_ppo, kind, num_envs=k))
+        for kind, k in runs:
+            name = "batched" if kind == "batched" else "SubprocVecEnv"
+            put(f"PPO, {name} {k} envs (timesteps/s)", float(np.median(tps[kind, k])))
+        for label, a, b in (
+            ("PPO batched / SubprocVecEnv, 2 envs", ("batched", 2), ("subproc", 2)),
+            ("PPO batched / SubprocVecEnv, 8 envs", ("batched", 8), ("subproc", 8)),
+            (
+                "PPO batched 8 envs / SubprocVecEnv 2 envs (train.py's default now / before)",
+                ("batched", 8),
+                ("subproc", 2),
+            ),
+        ):
+            ratios = [x / y for x, y in zip(tps[a], tps[b], strict=True)]
+            put(label, float(np.median(ratios)))
+            if args.repeats > 1:
+                print(f"{label}, min-max over {args.repeats}: {min(ratios):.2f}-{max(ratios):.2f}")
     for kind, row in breakdown(max(30, n // 3)).items():
         for k, v in row.items():
             put(f"breakdown {kind}: {k}", float(v))

@@ -282,8 +282,9 @@ def test_bench_env_runs_and_prints_its_figures():
 
 @pytest.mark.slow
 def test_throughput_and_scaling_benchmarks_run_and_print_their_figures():
-    """bench_throughput (vector envs against one env doing the same work) and bench_scaling (the
-    SubprocVecEnv diagnosis) run in their smoke-test mode and print every figure they name."""
+    """bench_throughput (vector envs against one env doing the same work, PPO end to end) and
+    bench_scaling (the SubprocVecEnv diagnosis) run in their smoke-test mode and print every
+    figure they name."""
     import re
     import subprocess
     import sys
@@ -302,7 +303,17 @@ def test_throughput_and_scaling_benchmarks_run_and_print_their_figures():
         assert r.returncode == 0, r.stderr[-3000:]
         return r.stdout
 
-    out = run("bench_throughput.py", "--no-ppo")
+    out = run("bench_throughput.py")
+    for name in ("2 envs", "8 envs"):
+        assert re.search(rf"^PPO batched / SubprocVecEnv, {name}: [0-9.]+$", out, re.M), out
+    now_before = r"^PPO batched 8 envs / SubprocVecEnv 2 envs \(train.py's default now / before\): [0-9.]+$"
+    assert re.search(now_before, out, re.M), out
+    try:  # the bench extra (.ci/run installs it)
+        import mujoco  # noqa: F401
+
+        assert re.search(r"^one crane env / Hopper-v5 \(per env step\): [0-9.]+$", out, re.M), out
+    except ImportError:
+        assert "Hopper-v5: mujoco not installed" in out, out
     for name in ("batched, 2 envs, 2 thread(s)", "batched, 8 envs, 2 thread(s)", "SubprocVecEnv, 2 envs"):
         assert re.search(rf"^{re.escape(name)} / one env, same work: [0-9.]+$", out, re.M), out
     assert re.search(r"^breakdown held: restarts per control step: [0-9.]+$", out, re.M), out

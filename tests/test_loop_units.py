@@ -97,13 +97,19 @@ def test_unwritable_out_is_an_error(tmp_path):
         prepare(_args("--out", str(tmp_path / "file" / "runs")))
 
 
-def test_plan_defaults_follow_the_cpu_count_and_record_env_kwargs(tmp_path):
-    from agents.training import cpu_count, prepare
+def test_plan_defaults_follow_the_yml_and_the_cpu_count_and_record_env_kwargs(tmp_path, monkeypatch):
+    import agents.training as training
 
+    prepare = training.prepare
     plan = prepare(
         _args("--out", str(tmp_path), "--env-kwargs", "reward_weights:{release: 50}", "max_episode_steps:40")
     )
-    assert plan["n_envs"] == min(8, cpu_count()) and plan["hp"]["n_envs"] == plan["n_envs"]
+    # the batched env (the default) runs the yml's 8 envs on the threads; SubprocVecEnv's are capped
+    assert plan["n_envs"] == 8 and plan["hp"]["n_envs"] == 8 and not plan["notes"]
+    monkeypatch.setattr(training, "cpu_count", lambda: 2)
+    sub = prepare(_args("--out", str(tmp_path), "--vec-env", "subproc"))
+    assert sub["n_envs"] == 2 and sub["hp"]["n_envs"] == 2 and "capped at the 2 CPUs" in " ".join(sub["notes"])
+    assert prepare(_args("--out", str(tmp_path), "--vec-env", "subproc", "--n-envs", "4"))["n_envs"] == 4
     assert plan["hp"]["env_kwargs"] == {"reward_weights": {"release": 50}, "max_episode_steps": 40}
     assert plan["release"] and not plan["has_success"]
     assert prepare(_args("--out", str(tmp_path), "--hyperparams", "n_envs:3"))["n_envs"] == 3

@@ -220,3 +220,18 @@ def test_train_bad_input_fails_clearly_and_creates_nothing(args, message, tmp_pa
     r = _run("train.py", "--timesteps", "8", "--out", str(tmp_path / "runs"), *args)
     assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.slow  # three train.py runs in subprocesses (~40 s)
+def test_train_benchmark_runs_train_py_three_ways_and_prints_its_ratios():
+    """bench_train's smoke mode: train.py on defaults (the batched env, the yml's 8 envs), on
+    SubprocVecEnv capped at the CPUs and on SubprocVecEnv with 8 envs, each run's env count
+    and wall time read from its summary, the two speed ratios printed."""
+    import re
+
+    r = _run("benchmarks/bench_train.py", "--quick")
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert re.search(r"^batched, 8 envs \(s\): [0-9.]+$", r.stdout, re.M), r.stdout
+    assert re.search(r"^subproc, same envs, 8 envs \(timesteps/s\): [0-9.]+$", r.stdout, re.M), r.stdout
+    for mode in ("subproc", "subproc, same envs"):
+        assert re.search(rf"^train.py speed, batched / {mode}: [0-9.]+$", r.stdout, re.M), r.stdout

@@ -1,7 +1,8 @@
 # PPO hyperparameters keyed by env id (rl-baselines3-zoo layout, plain maps).
 # Starting points: rl-baselines3-zoo hyperparams/ppo.yml for continuous-control envs with
 # VecNormalize (e.g. BipedalWalker-v3 / MuJoCo entries); not tuned on the crane envs yet.
-# train.py caps n_envs at the CPUs it may use unless --n-envs (or --hyperparams n_envs:N) says.
+# train.py runs n_envs in the batched env (on as many threads as it may use CPUs); with
+# --vec-env subproc it caps n_envs at those CPUs unless --n-envs (or --hyperparams n_envs:N) says.
 CraneRecover-v0: &cranerecover
   n_timesteps: 2000000
   policy: MlpPolicy
