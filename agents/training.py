@@ -249,7 +249,7 @@ def prepare(args: argparse.Namespace) -> dict[str, Any]:
     hp = load_hyperparams(algo, env_id, args.hyperparams)
     check_hyperparams(algo, hp)
     # n_envs: the command line, else an override, else the yml's; SubprocVecEnv's capped at the
-    # CPU count (a process a env), the batched env's not (its envs share min(n_envs, CPUs) threads)
+    # CPU count (a process an env), the batched env's not (its envs share min(n_envs, CPUs) threads)
     notes = []
     if args.n_envs is not None:
         n_envs = _positive_int("--n-envs", args.n_envs)
