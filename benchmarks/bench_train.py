@@ -1,8 +1,9 @@
 """train.py end to end: its wall time on defaults against the same training on SubprocVecEnv.
 
 Each run is ``python train.py --env ENV --timesteps N --eval-freq 0 --checkpoint-freq 0`` in a
-subprocess, its ``wall_time_s`` read from the run's ``summary.json`` (the training alone: no
-import, compile or save). Three ways, back to back, their order reversed every repeat:
+subprocess (``--evals``: with train.py's default evaluations and checkpoints), its
+``wall_time_s`` read from the run's ``summary.json`` (the training alone: no import, compile or
+save). Three ways, back to back, their order reversed every repeat:
 
 - ``batched`` -- train.py's default: the yml's ``n_envs`` (8 for PPO) in the batched env, the
   physics on as many threads as the process may use CPUs;
@@ -16,6 +17,7 @@ batch_size``, do not depend on the env count; a rollout holds ``n_envs * n_steps
 Run from the repository root::
 
     python benchmarks/bench_train.py                 # CraneRecover-v1, 16,384 steps, 2 repeats: ~4 min
+    python benchmarks/bench_train.py --evals --timesteps 40960 --repeats 1   # with evaluations
     python benchmarks/bench_train.py --quick         # smoke test (figures meaningless)
 """
 
@@ -40,10 +42,15 @@ MODES = {
 }
 
 
-def train_wall(env_id: str, timesteps: int, extra: list[str], out: str, hyper: list[str]) -> tuple[float, int]:
-    """One train.py run: (its training wall time in s, its env count)."""
+def train_wall(
+    env_id: str, timesteps: int, extra: list[str], out: str, hyper: list[str], evals: bool = False
+) -> tuple[float, int]:
+    """One train.py run: (its training wall time in s, its env count). ``evals``: train.py's
+    default evaluations and checkpoints, else none."""
     cmd = [sys.executable, str(ROOT / "train.py"), "--env", env_id, "--timesteps", str(timesteps)]
-    cmd += ["--eval-freq", "0", "--checkpoint-freq", "0", "--no-progress", "--out", out, *extra]
+    if not evals:
+        cmd += ["--eval-freq", "0", "--checkpoint-freq", "0"]
+    cmd += ["--no-progress", "--out", out, *extra]
     if hyper:
         cmd += ["--hyperparams", *hyper]
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=3600)
@@ -60,6 +67,11 @@ def main(argv=None) -> int:
     ap.add_argument("--timesteps", type=int, default=None, help="steps per run (default 16384; 512 with --quick)")
     ap.add_argument("--repeats", type=int, default=None, help="runs per way (default 2; 1 with --quick)")
     ap.add_argument("--quick", action="store_true", help="few steps, small rollouts (smoke test)")
+    ap.add_argument(
+        "--evals",
+        action="store_true",
+        help="keep train.py's default evaluations (10 held-out episodes every 10,000 steps) and checkpoints",
+    )
     args = ap.parse_args(argv)
     steps = args.timesteps or (512 if args.quick else 16384)
     repeats = args.repeats or (1 if args.quick else 2)
@@ -71,9 +83,10 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="bench-train-") as out:
         for r in range(repeats):
             for mode in list(MODES) if r % 2 == 0 else list(MODES)[::-1]:
-                wall, envs[mode] = train_wall(args.env, steps, MODES[mode], out, hyper)
+                wall, envs[mode] = train_wall(args.env, steps, MODES[mode], out, hyper, args.evals)
                 walls[mode].append(wall)
-    print(f"train.py --env {args.env} --timesteps {steps}, {repeats} run(s) a way")
+    what = "default evaluations and checkpoints" if args.evals else "no evaluations or checkpoints"
+    print(f"train.py --env {args.env} --timesteps {steps}, {what}, {repeats} run(s) a way")
     for mode in MODES:
         print(f"{mode}, {envs[mode]} envs (s): {np.median(walls[mode]):.2f}")
         print(f"{mode}, {envs[mode]} envs (timesteps/s): {steps / np.median(walls[mode]):.1f}")
