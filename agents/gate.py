@@ -11,7 +11,7 @@ load between the supports.
 :class:`AbortGate` runs a base operator (``lift-sequenced``) and, once its classifier's
 probability that the lift is heading for an overturn exceeds ``threshold`` (latched for the
 episode), does what the tilt guard does: every valve closed and a response's levers set
-(``GATE_RESPONSES``: the winch full out, ``set-down``, the boom down and the telescope in as
+(``agents.scripted.RESPONSES``: the winch full out, ``set-down``, the boom down and the telescope in as
 well, or ``set-down-slew``, that with the swing full toward the failing outrigger for the first
 second, :data:`agents.scripted.SLEW_S`), the load to the ground. The classifier (:class:`GateNet`, a small MLP
 in numpy) reads :func:`gate_features`: the observation, and the support forces against the
@@ -54,9 +54,16 @@ from typing import Any
 
 import numpy as np
 
-from agents.scripted import LOADED_AT_START, RESPONSES, SLEW_RESPONSES, WINCH_OUT, TiltGuard, slew_step
-from agents.scripted import slew_geometry as _slew_geometry
-from agents.scripted import support_force_indices as _force_indices
+from agents.scripted import (
+    LOADED_AT_START,
+    RESPONSES,
+    SLEW_RESPONSES,
+    WINCH_OUT,
+    TiltGuard,
+    slew_geometry,
+    slew_step,
+    support_force_indices,
+)
 
 #: the gate's format (gate.json's ``format``): 2 adds ``slew_s`` (the response's swing seconds)
 GATE_FORMAT = 2
@@ -75,9 +82,6 @@ THRESHOLDS = (0.5, 0.8, 0.9, 0.95, 0.98, 0.99, 0.993, 0.995, 0.997, 0.998, 0.999
 THRESHOLDS += (0.9995, 0.9998, 0.9999, 0.99995, 0.99999)  # the top: a late trigger with set-down
 #: the ratio features' cap
 RATIO_CAP = 3.0
-#: the gate's responses: ``agents.scripted.RESPONSES`` (``set-down-slew``'s swing seconds in
-#: ``agents.scripted.SLEW_RESPONSES``)
-GATE_RESPONSES = RESPONSES
 
 
 def feature_names(structure: dict) -> list[str]:
@@ -181,7 +185,7 @@ class AbortGate(TiltGuard):
         **kw,
     ):
         super().__init__(operator, env_or_structure, levers=levers, slew_s=slew_s, **kw)
-        self.forces = _force_indices(self.obs.structure)
+        self.forces = support_force_indices(self.obs.structure)
         if not isinstance(net, GateNet):
             raise ValueError(f"net must be a GateNet, got {type(net).__name__}")
         if not (math.isfinite(threshold) and 0.0 < threshold < 1.0):
@@ -260,8 +264,8 @@ def episode(
         raise ValueError(f"slew_s must be finite and >= 0, got {slew_s!r}")
     n_slew = int(round(slew_s / u.dt))
     if n_slew:
-        swing, xy = _slew_geometry(u)
-        forces = _force_indices(u.observation_structure)
+        swing, xy = slew_geometry(u)
+        forces = support_force_indices(u.observation_structure)
     slew_memory: dict = {}
     k = 0
     while True:
@@ -501,7 +505,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--responses",
         default="winch-out,set-down,set-down-slew",
-        help=f"the responses the selection tries beside the thresholds (of {', '.join(GATE_RESPONSES)})",
+        help=f"the responses the selection tries beside the thresholds (of {', '.join(RESPONSES)})",
     )
     p.add_argument("--workers", type=int, default=min(2, cpu_count()), help="worker processes")
     p.add_argument("--cache", default=os.path.join("out", "gate"), help="folder for the episode records")
@@ -512,15 +516,15 @@ def main(argv: list[str] | None = None) -> int:
         if min(args.episodes, args.select_episodes, args.workers, args.epochs) < 1:
             raise ValueError("--episodes, --select-episodes, --epochs and --workers must be >= 1")
         responses = [r.strip() for r in args.responses.split(",") if r.strip()]
-        bad = [r for r in responses if r not in GATE_RESPONSES]
+        bad = [r for r in responses if r not in RESPONSES]
         if bad or not responses:
-            raise ValueError(f"--responses must name some of {', '.join(GATE_RESPONSES)}, got {args.responses!r}")
+            raise ValueError(f"--responses must name some of {', '.join(RESPONSES)}, got {args.responses!r}")
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
     env = gym.make(env_id)
-    forces = _force_indices(env.unwrapped.observation_structure)
+    forces = support_force_indices(env.unwrapped.observation_structure)
     train_seeds = list(range(args.seed0, args.seed0 + args.episodes))
     sel_seeds = list(range(args.select_seed0, args.select_seed0 + args.select_episodes))
     cache = os.path.join(args.cache, env_id)
@@ -547,7 +551,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for name in responses:
         slew = SLEW_RESPONSES.get(name, 0.0)
-        for r in tune(net, sel, forces, env_id, {}, args.base, THRESHOLDS, args.workers, GATE_RESPONSES[name], slew):
+        for r in tune(net, sel, forces, env_id, {}, args.base, THRESHOLDS, args.workers, RESPONSES[name], slew):
             rows.append({"response": name, **r})
     best = choose(rows, weights.success, weights.overturn)
     n = len(sel)
@@ -564,7 +568,7 @@ def main(argv: list[str] | None = None) -> int:
         "base": args.base,
         "threshold": best["threshold"],
         "response": best["response"],
-        "levers": {str(k): v for k, v in GATE_RESPONSES[best["response"]].items()},
+        "levers": {str(k): v for k, v in RESPONSES[best["response"]].items()},
         "slew_s": SLEW_RESPONSES.get(best["response"], 0.0),
         "features": feature_names(env.unwrapped.observation_structure),
         "train": {

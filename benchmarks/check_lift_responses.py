@@ -165,7 +165,7 @@ def _searched(env_id, seed, trig, start, iters):
 def slew_seconds(name: str) -> float:
     """The swing seconds of a response name: ``SLEW_RESPONSES``' own, or S of ``NAME:S``; 0 for the
     others. A bad S raises ValueError."""
-    from agents.gate import SLEW_RESPONSES
+    from agents.scripted import SLEW_RESPONSES
 
     base, colon, sec = name.partition(":")
     if base not in SLEW_RESPONSES:
@@ -194,11 +194,10 @@ def _aborted(env_id, seed, trig, responses):
 
 def parse_responses(spec: str) -> dict[str, dict[int, float]]:
     """``--responses``: items separated by ';', each a JSON lever map (``{"1": -1, "3": -1}``,
-    valve index to lever in [-1, 1]) or ','-separated names of ``agents.gate.GATE_RESPONSES``
+    valve index to lever in [-1, 1]) or ','-separated names of ``agents.scripted.RESPONSES``
     (``set-down-slew`` swings first for :data:`agents.scripted.SLEW_S`, ``set-down-slew:S`` for S
     seconds); name -> levers."""
-    from agents.gate import GATE_RESPONSES as RESPONSES
-    from agents.gate import SLEW_RESPONSES
+    from agents.scripted import RESPONSES, SLEW_RESPONSES
 
     out: dict[str, dict[int, float]] = {}
     for item in (x.strip() for x in spec.split(";")):
@@ -232,15 +231,15 @@ def parse_responses(spec: str) -> dict[str, dict[int, float]]:
 
 def triggers(spec: str, recs: list[dict], env) -> list[int]:
     """The first trigger step per record (NEVER: none) for a ``--trigger`` spec."""
-    from agents.gate import _force_indices, first_triggers, load_gate
-    from agents.scripted import ObservationReader
+    from agents.gate import first_triggers, load_gate
+    from agents.scripted import ObservationReader, support_force_indices
 
     kind, *rest = spec.split(":")
     ks = [NEVER] * len(recs)
     if kind == "labels":
         from agents.gate import labels
 
-        forces = _force_indices(env.observation_structure)
+        forces = support_force_indices(env.observation_structure)
         delay = float(rest[0])
         for i, r in enumerate(recs):
             y, _ = labels(r, forces)
@@ -251,7 +250,7 @@ def triggers(spec: str, recs: list[dict], env) -> list[int]:
     if kind in ("gate", "both"):
         folder, thr = rest[0], float(rest[1])
         gate = load_gate(folder, env)
-        forces = _force_indices(env.observation_structure)
+        forces = support_force_indices(env.observation_structure)
         ks = [k if k >= 0 else NEVER for k in first_triggers(gate.net, recs, forces, thr)]
     if kind in ("guard", "both"):
         deg = float(rest[-1])
@@ -271,9 +270,9 @@ def main(argv=None) -> int:
     import gymnasium as gym
 
     import crane_env  # noqa: F401
-    from agents.gate import GATE_RESPONSES as RESPONSES
     from agents.gate import _cached_collect
     from agents.oracle import solve_seeds
+    from agents.scripted import RESPONSES
 
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--trigger", default="guard:3", help="guard:DEG, gate:FOLDER:THR, both:..., labels:DELAY")

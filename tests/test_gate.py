@@ -12,12 +12,8 @@ import pytest
 
 import crane_env  # noqa: F401
 from agents.gate import (
-    GATE_RESPONSES,
-    SLEW_RESPONSES,
     AbortGate,
     GateNet,
-    _force_indices,
-    _slew_geometry,
     choose,
     dataset,
     episode,
@@ -30,7 +26,15 @@ from agents.gate import (
     save_gate,
 )
 from agents.policies import make_policy
-from agents.scripted import BOOM_AZIMUTH_AT_ZERO_SWING, RESPONSES, failing_outrigger, slew_direction
+from agents.scripted import (
+    BOOM_AZIMUTH_AT_ZERO_SWING,
+    RESPONSES,
+    SLEW_RESPONSES,
+    failing_outrigger,
+    slew_direction,
+    slew_geometry,
+    support_force_indices,
+)
 from crane_env.physics.model import SUPPORT_NAMES
 
 
@@ -63,7 +67,7 @@ def test_gate_net_validates_and_gives_probabilities():
 
 def test_gate_features_compare_the_forces_with_the_episode_start(env):
     st = env.unwrapped.observation_structure
-    forces = _force_indices(st)
+    forces = support_force_indices(st)
     obs0, _ = env.reset(seed=3)
     f = gate_features(obs0[None], obs0[None], forces)
     names = feature_names(st)
@@ -136,7 +140,7 @@ def test_choose_weighs_an_overturn_as_the_task_does():
 
 def test_abort_gate_latches_and_lowers_the_load(env):
     st = env.unwrapped.observation_structure
-    forces = _force_indices(st)
+    forces = support_force_indices(st)
     gate = AbortGate(make_policy("lift-sequenced", env), env, net=_least_ratio_net(len(st) + 13), threshold=0.5)
     obs0, _ = env.reset(seed=3)
     a, _ = gate.predict(obs0)
@@ -166,7 +170,7 @@ def test_gate_replay_gives_the_closed_loop_outcome_and_saves_a_failure_overturn(
     record and the episode aborted there equal the closed-loop gate, loaded from its folder
     through make_policy, step for step, and the crane stays upright."""
     st = env.unwrapped.observation_structure
-    forces = _force_indices(st)
+    forces = support_force_indices(st)
     env.reset(seed=10_026)
     failed = env.unwrapped.scenario.failure_support
     assert 0 <= failed < 4
@@ -176,7 +180,7 @@ def test_gate_replay_gives_the_closed_loop_outcome_and_saves_a_failure_overturn(
     assert base["overturned"] and math.isfinite(base["failure_time"])
     (k,) = first_triggers(net, [base], forces, 0.5)
     assert k > 0 and base["time"][k] >= base["failure_time"]
-    levers, slew = GATE_RESPONSES[response], SLEW_RESPONSES.get(response, 0.0)
+    levers, slew = RESPONSES[response], SLEW_RESPONSES.get(response, 0.0)
     aborted = episode("CraneLift-v1", 10_026, {}, "lift-sequenced", abort_step=k, levers=levers, slew_s=slew)
     np.testing.assert_array_equal(aborted["obs"][: k + 1], base["obs"][: k + 1])
     meta = {"base": "lift-sequenced", "threshold": 0.5, "levers": {str(j): v for j, v in levers.items()}}
@@ -213,7 +217,7 @@ def test_fit_separates_a_learnable_rule():
 
 
 def test_dataset_needs_labelled_steps(env):
-    forces = _force_indices(env.unwrapped.observation_structure)
+    forces = support_force_indices(env.unwrapped.observation_structure)
     rec = _rec(np.arange(3) * 0.1, math.inf, False, False)
     with pytest.raises(ValueError, match="no labelled"):
         dataset([rec], forces)
@@ -271,10 +275,9 @@ def test_cached_collect_recollects_when_the_key_differs(tmp_path, monkeypatch):
 
 def test_check_lift_responses_labels_trigger_fires_at_the_label_onset_in_overturns_only(env, benchmark_script):
     mod = benchmark_script("check_lift_responses")
-    from agents.gate import _force_indices
 
     u = env.unwrapped
-    forces = _force_indices(u.observation_structure)
+    forces = support_force_indices(u.observation_structure)
     t = np.arange(0.0, 10.01, 0.1)
     n_obs = env.observation_space.shape[0]
     recs = []
@@ -354,7 +357,7 @@ def test_check_lift_responses_search_starts_from_the_response_and_its_schedules_
 
 
 def test_failing_outrigger_is_the_most_loaded_one_losing_its_force(env):
-    forces = _force_indices(env.unwrapped.observation_structure)
+    forces = support_force_indices(env.unwrapped.observation_structure)
     n = env.observation_space.shape[0]
     obs0, obs = np.zeros(n), np.zeros(n)
     obs0[forces[:4]] = [1.0, 0.2, 2.0, 0.01]  # the fourth not loaded at the start
@@ -370,8 +373,8 @@ def test_failing_outrigger_is_the_most_loaded_one_losing_its_force(env):
 @pytest.mark.parametrize("offset_deg", [-170.0, -30.0, -1.0, 1.0, 30.0, 170.0])
 def test_slew_direction_turns_the_boom_toward_the_failing_outrigger_by_the_shorter_arc(env, offset_deg):
     u = env.unwrapped
-    forces = _force_indices(u.observation_structure)
-    swing, xy = _slew_geometry(u)
+    forces = support_force_indices(u.observation_structure)
+    swing, xy = slew_geometry(u)
     n = env.observation_space.shape[0]
     obs0, obs = np.zeros(n), np.zeros(n)
     obs0[forces[:4]] = 1.0
@@ -404,8 +407,8 @@ def test_boom_azimuth_of_the_rule_is_the_boom_heads_in_the_carrier_frame(env):
 def test_abort_gate_slews_toward_the_failing_outrigger_for_slew_s_then_sets_down(env):
     u = env.unwrapped
     st = u.observation_structure
-    forces = _force_indices(st)
-    swing, xy = _slew_geometry(u)
+    forces = support_force_indices(st)
+    swing, xy = slew_geometry(u)
     net = _least_ratio_net(len(st) + 13)
     gate = AbortGate(make_policy("lift-sequenced", env), env, net=net, threshold=0.5, levers=RESPONSES["set-down"])
     slewing = AbortGate(
@@ -437,8 +440,8 @@ def test_lift_guarded_slew_is_the_tilt_guard_with_the_gates_swing(env):
 
     u = env.unwrapped
     st = u.observation_structure
-    forces = _force_indices(st)
-    swing, xy = _slew_geometry(u)
+    forces = support_force_indices(st)
+    swing, xy = slew_geometry(u)
     guard = make_policy("lift-guarded-slew", env)
     assert isinstance(guard, TiltGuard) and guard.levers == SET_DOWN
     assert guard.slew_steps == round(SLEW_S / u.dt) == 10
