@@ -19,7 +19,7 @@ import numpy as np
 
 from crane_env.physics import state as L
 from crane_env.physics import statics
-from crane_env.physics.buffers import flat_work
+from crane_env.physics.buffers import _P_SLICES, PARAM_SHAPES, flat_work
 from crane_env.physics.contacts import contact_positions
 from crane_env.physics.control import control_step, refresh
 from crane_env.physics.dynamics import kinematics, make_work, rope_chart, rope_quaternion
@@ -44,6 +44,8 @@ DRIVES = ("ideal", "hydraulic", "passive")
 _MODE_CODE = {"outriggers": 0.0, "wheels": 1.0}
 #: length of the full simulator state of get_state: x, drive, cfg, mode, status, settled
 STATE_SIZE = L.NX + L.ND + L.NC + 3
+#: the slice of Params.ground in the flat parameter buffer
+_GROUND_SLICE = _P_SLICES[[n for n, _ in PARAM_SHAPES].index("ground")]
 
 
 @dataclass(frozen=True)
@@ -86,6 +88,7 @@ class Simulator:
         self.settled = False
         self.status = L.STATUS_OK
         self._rope_out = None  # the pose's rope while a reset settles (statics.hang_rope)
+        self._settle_memo = None  # the last settle: (its key, x, work, outputs, settled)
         self.reset()
 
     # ------------------------------------------------------------------ reset
@@ -193,11 +196,23 @@ class Simulator:
         x[L.Q_HOIST] = rope
         self._rope_out = rope  # while set, hang_rope rests a load that reaches the ground on it
         try:
-            statics.hang_rope(self)
             self.drive[:] = 0.0
             self.settled = False
-            if settle:
-                self.settled = statics.settle(self)
+            key = self._settle_key() if settle else None
+            memo = self._settle_memo
+            if key is not None and memo is not None and memo[0] == key:
+                # the same statics problem as the last settle: its solution, bit for bit
+                _, x_set, w_set, out_set, self.settled = memo
+                tf = x[L.TF].copy()
+                x[:] = x_set
+                x[L.TF] = tf
+                self.wflat[:] = w_set
+                self.out[:] = out_set
+            else:
+                statics.hang_rope(self)
+                if settle:
+                    self.settled = statics.settle(self)
+                    self._settle_memo = (key, x.copy(), self.wflat.copy(), self.out.copy(), self.settled)
         finally:
             self._rope_out = None
         statics.hold_pose(self)
@@ -213,6 +228,21 @@ class Simulator:
             elif drive == "hydraulic":
                 x[L.LD] = rope
         self._refresh()
+
+    def _settle_key(self) -> bytes:
+        """What the settle of a reset depends on, as bytes: the packed parameters, the engaged
+        contacts and the start state as set so far. Left out are what a start at t = 0 cannot
+        feel: the failure times (``x[TF]``; a failure acts only at t > t_f) and each ground's
+        failure curve and bearing capacity (columns 2-6 of ``Params.ground``: the curve acts
+        after t_f, the bearing capacity in the step's ``update_ground``, never in the statics).
+        Two resets that differ only there (the sampler's reset that finds the loaded outrigger,
+        then the episode's with a failure under it) solve the same statics, so the second
+        takes the first's solution (``_settle_memo``) instead of solving it again."""
+        p = self.pflat.copy()
+        p[_GROUND_SLICE].reshape(N_SUPPORTS, -1)[:, 2:7] = 0.0
+        xs = self.x.copy()
+        xs[L.TF] = 0.0
+        return p.tobytes() + self.cfg.tobytes() + xs.tobytes()
 
     def command_valves(self, voltages: Sequence[float]) -> None:
         """Set the four valve voltages (swing, boom, telescope, winch), V, held until changed.
