@@ -25,10 +25,6 @@ the resets (the scenario's sampling and statics, Python, spread over the steps; 
 reset in ms and the steps per episode), the physics steps and the integrator's event substeps
 per control step.
 
-``batched, 8 envs, 2 threads, scenarios drawn ahead / in the reset``: the batched env as it
-runs (each step one env draws its next scenario ahead on the threads) against the same env with
-``draw_ahead=False`` (the draws in the resets, as the single env makes them), the same trajectories.
-
 ``physics of 2 envs in turns / one after the other``: the compiled physics alone of two envs
 stepped in turns, as the batched env on one thread does, against one after the other, as one env
 doing the same work does (:func:`interleaved_physics`): whether switching simulators costs
@@ -148,11 +144,11 @@ def _time_vec(venv, acts: np.ndarray, reset) -> float:
     return acts.shape[0] * acts.shape[1] / wall
 
 
-def batched(acts: np.ndarray, threads: int, seed: int = 0, draw_ahead: bool = True) -> float:
+def batched(acts: np.ndarray, threads: int, seed: int = 0) -> float:
     """Env steps per second (all envs together) of the batched Gymnasium vector env."""
     from crane_env.envs.vector import CraneVectorEnv
 
-    venv = CraneVectorEnv(ENV_ID, num_envs=acts.shape[1], n_threads=threads, draw_ahead=draw_ahead)
+    venv = CraneVectorEnv(ENV_ID, num_envs=acts.shape[1], n_threads=threads)
     return _time_vec(venv, acts, lambda: venv.reset(seed=seed))
 
 
@@ -403,18 +399,6 @@ def main(argv=None) -> int:
         put(f"{name} / one env, same work", float(np.median(ratios)))
         if args.repeats > 1:
             print(f"{name} / one env, same work, min-max over {args.repeats}: {min(ratios):.2f}-{max(ratios):.2f}")
-    # the draw ahead (CraneEnv.prefetch_scenario) on and off, the same 8 envs on 2 threads
-    acts = _streams(8, max(1, n // 8), dim, 0)
-    ratios = []
-    for r in range(args.repeats):
-        on_off = {}
-        for ahead in (True, False) if r % 2 == 0 else (False, True):
-            on_off[ahead] = batched(acts, 2, draw_ahead=ahead)
-        ratios.append(on_off[True] / on_off[False])
-    name = "batched, 8 envs, 2 threads, scenarios drawn ahead / in the reset"
-    put(name, float(np.median(ratios)))
-    if args.repeats > 1:
-        print(f"{name}, min-max: {min(ratios):.2f}-{max(ratios):.2f}")
     med, lo, hi = interleaved_physics(max(20, n // 10), max(3, args.repeats))
     put("physics of 2 envs in turns / one after the other", med)
     print(f"physics of 2 envs in turns / one after the other, min-max: {lo:.2f}-{hi:.2f}")

@@ -9,7 +9,6 @@ named measures; the observation is built in :mod:`crane_env.envs.observation`.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
 from typing import Any
@@ -43,11 +42,6 @@ _SIM_ERRORS = {
     2: "singular mass matrix",
     3: "energy created (the control step made energy the drives did not put in)",
 }
-
-
-def _same_draws(a: ScenarioSampler, b: ScenarioSampler) -> bool:
-    """Whether two samplers draw the same scenarios from the same generator state."""
-    return a.base_model is b.base_model and a.ranges is b.ranges and a.task is b.task
 
 
 class CraneEnv(gym.Env):
@@ -282,8 +276,6 @@ class CraneEnv(gym.Env):
         self._obs = np.zeros(len(entries))
         self._volts = np.zeros(4)
         self._prev_sway = np.zeros(2)
-        self._prefetched = None  # the next reset's scenario drawn ahead (prefetch_scenario)
-        self._scratch_sampler: ScenarioSampler | None = None
         self._p0 = np.zeros(3)
         self._yaw0 = 0.0
         # rendering: frame size, camera (crane_env.envs.render), frames per second of the control period
@@ -326,46 +318,6 @@ class CraneEnv(gym.Env):
         """Draw one episode's scenario from ``self.ranges`` with ``self.np_random``."""
         return self.sampler.sample(self.np_random)
 
-    def prefetch_scenario(self) -> bool:
-        """Draw the scenario of the next ``reset`` now, so that the reset itself is short.
-
-        The draw (:meth:`sample_scenario`, two thirds of a reset's time) runs on a scratch
-        simulator of its own, from a copy of ``np_random``: the env's simulator and generator are
-        not touched, so it may run beside this env's physics (the batched vector env runs it on
-        a thread beside the other envs' steps). The next ``reset`` that draws its scenario (no
-        ``options["scenario"]``) takes it while ``np_random`` is still in the state it was
-        copied in, and then moves the generator on to where the draw left the copy: its episode
-        is the one it would have drawn itself, bit for bit. A reseed, or anything else that
-        draws from ``np_random`` in between, leaves the generator in another state, and the
-        prefetched draw is dropped. Returns whether a draw was made (False: one is pending)."""
-        if self._prefetched is not None:
-            return False
-        sampler = self.sampler
-        scratch = self._scratch_sampler
-        if scratch is None or not _same_draws(scratch, sampler):
-            sim = scratch.sim if scratch is not None else Simulator(sampler.base_model, dt=self.sim.dt)
-            scratch = self._scratch_sampler = ScenarioSampler(sampler.base_model, sampler.ranges, sampler.task, sim)
-        rng = copy.deepcopy(self.np_random)
-        state0 = rng.bit_generator.state
-        sc = scratch.sample(rng)
-        # the settle that found the loaded outrigger solved the episode's statics (Simulator.reset)
-        self._prefetched = (state0, rng.bit_generator.state, sc, scratch, scratch.sim._settle_memo)
-        return True
-
-    def _take_prefetched(self) -> Scenario | None:
-        """The prefetched scenario, if it is the draw ``sample_scenario`` would make now (the
-        generator then moved on past it); None otherwise. Either way nothing is left pending."""
-        p, self._prefetched = self._prefetched, None
-        if p is None:
-            return None
-        state0, state1, sc, scratch, memo = p
-        if not _same_draws(scratch, self.sampler) or self.np_random.bit_generator.state != state0:
-            return None
-        self.np_random.bit_generator.state = state1
-        if memo is not None:
-            self.sim._settle_memo = memo
-        return sc
-
     def _model_for(self, sc: Scenario) -> CraneModel:
         return self.sampler.model_for(sc)
 
@@ -376,9 +328,7 @@ class CraneEnv(gym.Env):
         sc = options.get("scenario")
         kind = self.task.scenario_type
         if sc is None:
-            sc = self._take_prefetched()
-            if sc is None:
-                sc = self.sample_scenario()
+            sc = self.sample_scenario()
         elif isinstance(sc, dict):
             sc = kind(**sc)
         elif not isinstance(sc, kind):

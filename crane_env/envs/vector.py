@@ -5,19 +5,13 @@ raises before any env moves), then runs one job per env on ``n_threads`` threads
 taking the next env as it finishes its last: the env's control period (one compiled call,
 :meth:`Simulator.control <crane_env.physics.Simulator.control>`, compiled ``nogil``), its
 observation, reward and info, and its reset where one is due (Python). The physics releases the
-GIL, so one thread's Python (a reset's statics above all: 7-11 ms against about 0.6 ms of
+GIL, so one thread's Python (a reset's statics above all: 10-25 ms against about 0.6 ms of
 physics a step) runs beside the other threads' physics, with no pickling and no inter-process
-traffic. A step ends when its last job does, so the threads take the jobs longest first (a
-draw ahead, then the resets, then the steps by their env's last step time), and with more envs
-than threads one env a step draws its next episode's scenario ahead, in its job after its
-step (:meth:`CraneEnv.prefetch_scenario <crane_env.envs.crane.CraneEnv.prefetch_scenario>`:
-the sampling and its statics, most of a reset): its reset, which a step must wait for, is then
-short. With no more envs than threads (nothing to overlap the Python with) the threads run
+traffic. With no more envs than threads (nothing to overlap the Python with) the threads run
 the physics only and the calling thread the rest, which hands the GIL over less often. Each
 sub-env is the same :class:`~crane_env.envs.crane.CraneEnv` as ``gym.make``
 gives, seeded ``seed + i``, and a job touches its own env only, so env ``i`` of a batch follows
-the single env with that seed bit for bit, whichever thread ran it and whether its scenarios
-were drawn ahead or not.
+the single env with that seed bit for bit, whichever thread ran it.
 
 Two faces over one core:
 
@@ -37,7 +31,6 @@ from __future__ import annotations
 import functools
 import itertools
 import os
-import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -60,9 +53,7 @@ def default_threads() -> int:
 class _BatchCore:
     """The N envs, their step counters and the thread pool (shared by both faces)."""
 
-    def __init__(
-        self, env_id: str, num_envs: int, n_threads: int | None, env_kwargs: dict | None, draw_ahead: bool = True
-    ):
+    def __init__(self, env_id: str, num_envs: int, n_threads: int | None, env_kwargs: dict | None):
         if env_id.startswith("crane_env:"):
             env_id = env_id.split(":", 1)[1]
         if env_id not in ENV_SPECS:
@@ -83,9 +74,6 @@ class _BatchCore:
         # the calling thread takes jobs too, the pool's n_threads - 1 the others
         self._pool = ThreadPoolExecutor(self.n_threads - 1) if self.n_threads > 1 else None
         self.elapsed = np.zeros(n, dtype=np.int64)
-        #: each env's last step job (physics, observation, reward), s: the order jobs start in
-        self.cost = np.zeros(n)
-        self.draw_ahead = bool(draw_ahead)
         self.first = self.envs[0]
 
     def reset_one(self, i: int, seed: int | None, options: dict | None):
@@ -168,37 +156,11 @@ class _BatchCore:
             self.run_jobs([functools.partial(physics, k, i) for k, i in enumerate(idx)])
             return [j() for j in extra] + [finish(k, i) for k, i in enumerate(idx)]
 
-        # one env a step draws its next episode's scenario ahead (CraneEnv.prefetch_scenario),
-        # after its step and, where it ended, its reset: two thirds of a reset's time, run here
-        # beside the other envs' physics instead of in the reset, which a step must wait for
-        ahead = None
-        if self.draw_ahead:
-            ahead = next((k for k, i in enumerate(idx) if self.envs[i]._prefetched is None), None)
-        cost = self.cost
-
         def job(k: int, i: int):
-            t0 = time.perf_counter()
             physics(k, i)
-            out = finish(k, i)
-            cost[i] = time.perf_counter() - t0
-            if k == ahead:
-                self.envs[i].prefetch_scenario()
-            return out
+            return finish(k, i)
 
-        jobs = extra + [functools.partial(job, k, i) for k, i in enumerate(idx)]
-        # the threads take the jobs in order: the longest first, so that the last ones to end
-        # are short (the step waits for its last job): the draw ahead, the resets, then the
-        # steps by their env's last step time (the physics of an env varies slowly)
-        steps = sorted(range(len(idx)), key=lambda k: (k != ahead, -cost[idx[k]]))
-        order = list(range(len(extra))) + [len(extra) + k for k in steps]
-        if ahead is not None:
-            order.remove(len(extra) + ahead)
-            order.insert(0, len(extra) + ahead)
-        done = self.run_jobs([jobs[j] for j in order])
-        results: list = [None] * len(jobs)
-        for j, r in zip(order, done, strict=True):
-            results[j] = r
-        return results
+        return self.run_jobs(extra + [functools.partial(job, k, i) for k, i in enumerate(idx)])
 
     def close(self) -> None:
         if self._pool is not None:
@@ -223,11 +185,7 @@ class CraneVectorEnv(VectorEnv):
     """Gymnasium vector env of ``num_envs`` crane envs, physics on ``n_threads`` threads
     (default: the usable cores). ``env_kwargs`` go to every :class:`CraneEnv` (plus
     ``max_episode_steps``, default the registration's). Infos are batched as Gymnasium's own
-    vector envs do (``info[key][i]`` with a ``_key`` mask). ``draw_ahead`` (default True; it
-    acts with more envs than threads): each step, one env that has none pending draws its next
-    episode's scenario on the threads (:meth:`CraneEnv.prefetch_scenario
-    <crane_env.envs.crane.CraneEnv.prefetch_scenario>`), so that its reset is short; the
-    episodes are the same either way, bit for bit."""
+    vector envs do (``info[key][i]`` with a ``_key`` mask)."""
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
@@ -237,9 +195,8 @@ class CraneVectorEnv(VectorEnv):
         num_envs: int = 2,
         n_threads: int | None = None,
         env_kwargs: dict[str, Any] | None = None,
-        draw_ahead: bool = True,
     ):
-        self._core = _BatchCore(env_id, num_envs, n_threads, env_kwargs, draw_ahead)
+        self._core = _BatchCore(env_id, num_envs, n_threads, env_kwargs)
         first = self._core.first
         self.num_envs = len(self._core.envs)
         self.single_observation_space = first.observation_space
@@ -358,8 +315,7 @@ if _SB3VecEnv is not None:
     class CraneSB3VecEnv(_SB3VecEnv):
         """stable-baselines3 ``VecEnv`` over the same batch core: ``reset()`` seeds env i with
         ``seed + i`` (``seed()`` before it, as SB3 does), a finished env is reset at once and
-        its last observation is in ``infos[i]["terminal_observation"]``. Arguments as
-        :class:`CraneVectorEnv`'s."""
+        its last observation is in ``infos[i]["terminal_observation"]``."""
 
         def __init__(
             self,
@@ -367,9 +323,8 @@ if _SB3VecEnv is not None:
             num_envs: int = 2,
             n_threads: int | None = None,
             env_kwargs: dict[str, Any] | None = None,
-            draw_ahead: bool = True,
         ):
-            self._core = _BatchCore(env_id, num_envs, n_threads, env_kwargs, draw_ahead)
+            self._core = _BatchCore(env_id, num_envs, n_threads, env_kwargs)
             first = self._core.first
             super().__init__(len(self._core.envs), first.observation_space, first.action_space)
             self._actions = None
