@@ -146,6 +146,12 @@ class Simulator:
         hydraulic drum hold ``rope``: hoisting first takes the slack in, then lifts); a rope
         that reaches the ground by less than the sink shares the load with the contact
         (``statics.rest_load``). ``load_ground_force`` tells the load's share.
+
+        A reset whose statics are those of the last settle (the same parameters but for the
+        grounds' failure data, the same pose, payload and mode: the sampler's reset that finds the
+        loaded outrigger, then the episode's with the failure under it) takes that settle's
+        solution instead of solving it again; the state is the same bit for bit
+        (:meth:`_settle_key`).
         """
         if drive not in DRIVES:
             raise ValueError(f"reset: drive must be one of {DRIVES}, got {drive!r}")
