@@ -348,6 +348,25 @@ def per_step(sim, n: int, repeats: int) -> dict[str, float]:
     return res
 
 
+# --------------------------------------------------------------------------- static limit
+def static_limit_ms(sim, repeats: int) -> float:
+    """Milliseconds per ``Simulator.static_payload_limit`` call (compliant, on the outriggers),
+    the mean over a grid of 12 poses, best of ``repeats`` passes: the sampler calls it for every
+    scenario it draws (tests/test_statics.py checks what it returns, this measures its cost)."""
+    poses = [
+        (math.radians(sw), math.radians(el), tel, 5.0)
+        for sw in (0, 30, 90, 180)
+        for el, tel in ((20, 10.0), (40, 14.0), (60, 14.0))
+    ]
+    sim.static_payload_limit(*poses[0], mode="outriggers")  # first use
+
+    def grid():
+        for pose in poses:
+            sim.static_payload_limit(*pose, mode="outriggers")
+
+    return _best(grid, repeats) / len(poses) * 1e3
+
+
 # --------------------------------------------------------------------------- compile times
 _FIRST_USE = r"""
 import json, math, time
@@ -435,6 +454,7 @@ def main(argv: list[str] | None = None) -> int:
             for name, v in split.items():
                 emit(f"time per step, {name} (us)", v, "{:.2f}")
 
+    emit("static payload limit, compliant, outriggers (ms per call)", static_limit_ms(sim, repeats), "{:.2f}")
     emit("first use in this process (s)", t_in_process, "{:.2f}")
     cold_dir = tempfile.mkdtemp(prefix="numba-cold-")
     try:

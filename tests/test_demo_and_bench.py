@@ -93,6 +93,7 @@ def test_bench_quick_output_format(tmp_path):
         rf"^compile time \(cold cache\): {number}$",
         rf"^compile time \(warm cache\): {number}$",
         rf"^time per step, advance \(compiled loop\) \(us\): {number}$",
+        rf"^static payload limit, compliant, outriggers \(ms per call\): {number}$",
     ):
         assert any(re.match(pattern, ln) for ln in lines), f"no line matching {pattern!r} in:\n{r.stdout}"
     for ln in lines:

@@ -251,7 +251,8 @@ def test_sweep_is_interrupted_then_resumed(ray_local, tmp_path):
     try:
         while not glob.glob(str(exp / "*" / "runs" / "*" / "*" / "checkpoints" / "ppo_256_steps.zip")):
             assert proc.poll() is None, proc.stdout.read()[-3000:]
-            assert time.time() - t0 < 150, "no checkpoint within 150 s"
+            # a hang guard, not a speed bound (a local Ray on 2 shared cores beside other tests)
+            assert time.time() - t0 < 600, "the sweep hung: no checkpoint after 600 s"
             time.sleep(0.5)
         proc.send_signal(signal.SIGINT)
         log = proc.communicate(timeout=60)[0]

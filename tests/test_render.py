@@ -4,7 +4,6 @@ video command (agents.video)."""
 import dataclasses
 import json
 import os
-import time
 
 import gymnasium as gym
 import numpy as np
@@ -223,19 +222,33 @@ def test_target_is_drawn_in_lift():
     env.close()
 
 
-def test_frames_are_fast():
+def test_the_background_is_drawn_once_an_episode(monkeypatch):
+    """A frame redraws only what moves: the episode's background (ground, failed patch, shadows)
+    is drawn at its first frame and reused until the next episode. (The frame time itself is
+    measured by ``python -m crane_env.envs.render``, not asserted here.)"""
+    from crane_env.envs.render import CraneRenderer
+
+    calls = []
+    real = CraneRenderer._background
+
+    def counted(self, *args):
+        calls.append(1)
+        return real(self, *args)
+
+    monkeypatch.setattr(CraneRenderer, "_background", counted)
     env = gym.make("CraneRecover-v0", render_mode="rgb_array")
     env.reset(seed=0)
-    env.render()  # the episode's background is drawn once
-    times = []
+    first = env.render()
+    frames = [first]
     for _ in range(15):
         env.step(np.zeros(env.action_space.shape, np.float32))
-        t0 = time.perf_counter()
-        env.render()
-        times.append(time.perf_counter() - t0)
+        frames.append(env.render())
+    assert len(calls) == 1
+    assert all(f.shape == first.shape for f in frames)
+    env.reset(seed=1)
+    env.render()
+    assert len(calls) == 2  # a new episode draws its own
     env.close()
-    # ~10 ms a frame at 640 x 480 on a 2-core machine; the bound leaves room for a busy one
-    assert min(times) < 0.04, times
 
 
 @pytest.mark.slow

@@ -3,7 +3,6 @@ equilibrium, and the compliant static tipping payload (the end of the branch of 
 equilibria on the Kelvin-Voigt supports) against the rigid hand balance of a load-moment chart."""
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -185,16 +184,13 @@ POSES = [(sw, el, tel) for sw in (0, 30, 90, 180) for el, tel in ((20, 10.0), (4
 @pytest.mark.parametrize("mode", ["outriggers", "wheels"])
 def test_limit_brackets_settle(mode):
     """Over a small grid of poses the compliant limit lies at or under the rigid one (on the
-    outriggers within 1.2 % of it), settle finds a start settled at 0.999 of it and none at 1.001,
-    and a call costs well under the tens of milliseconds the sampler can afford."""
+    outriggers within 1.2 % of it), and settle finds a start settled at 0.999 of it and none at
+    1.001. (A call's cost is measured by ``benchmarks/bench_sim.py``, not asserted here.)"""
     sim = Simulator()
     max_payload = sim.model.geometry.max_payload
-    times = []
     for sw, el, tel in POSES:
         pose = (sw * DEG, el * DEG, tel, 5.0)
-        t = time.perf_counter()
         lim = sim.static_payload_limit(*pose, mode=mode)
-        times.append(time.perf_counter() - t)
         rigid = sim.static_payload_limit(*pose, mode=mode, compliant=False)
         assert lim <= rigid, (pose, lim, rigid)
         if mode == "outriggers":
@@ -207,7 +203,6 @@ def test_limit_brackets_settle(mode):
             if f * lim <= max_payload:
                 sim.reset(*pose, payload=f * lim, mode=mode)
                 assert sim.settled == settled, (pose, f, lim)
-    assert np.mean(times) < 0.02, times
 
 
 def test_limit_on_a_slope_brackets_settle():

@@ -194,7 +194,9 @@ def test_human_mode_page_in_headless_chromium_shows_the_crane(tmp_path, monkeypa
                 break
         env.render()
         frames = viewer.frames
-        time.sleep(1.0)
+        deadline = time.monotonic() + 60.0  # a hang guard, not a speed bound
+        while viewer.frames == frames and time.monotonic() < deadline:
+            time.sleep(0.1)
         assert viewer.frames > frames  # the viewer follows the env on its own too
         browser = Chromium(str(tmp_path / "chromium-profile"))
         try:
