@@ -9,11 +9,15 @@ import pytest
 import crane_env  # noqa: F401
 from agents import (
     DropLoadOnTilt,
+    LiftOperator,
+    LoadChartLimiter,
     LoadMomentLimiter,
     NoAction,
     RaiseBoomOnTilt,
     RetractAndRaise,
+    SequencedLiftOperator,
     StopOnTilt,
+    TiltGuard,
     make_policy,
 )
 from crane_env.envs.scenario import Scenario
@@ -157,6 +161,32 @@ def test_make_policy_names_and_errors(recover):
         obs, _ = lift.reset(seed=10_000)
         a, _ = make_policy(name, lift).predict(obs)
         assert a.shape == (4,) and lift.action_space.contains(a)
+    # each name is its operator
+    for name, cls in (
+        ("no-action", NoAction),
+        ("stop", StopOnTilt),
+        ("raise-boom", RaiseBoomOnTilt),
+        ("drop-load", DropLoadOnTilt),
+        ("retract-raise", RetractAndRaise),
+    ):
+        assert type(make_policy(name, recover)) is cls, name
+    lift1 = gym.make("CraneLift-v1")
+    for name, cls in (
+        ("lift", LiftOperator),
+        ("lift-sequenced", SequencedLiftOperator),
+        ("lift-limited", LoadChartLimiter),
+        ("lift-limited-v0", LoadMomentLimiter),
+        ("lift-guarded", TiltGuard),
+        ("lift-guarded-down", TiltGuard),
+        ("lift-guarded-slew", TiltGuard),
+    ):
+        assert type(make_policy(name, lift1)) is cls, name
+    guards = {n: make_policy(n, lift1) for n in ("lift-guarded", "lift-guarded-down", "lift-guarded-slew")}
+    assert [math.degrees(g.threshold) for g in guards.values()] == pytest.approx([3.0, 10.0, 8.0])
+    assert guards["lift-guarded"].slew_steps == guards["lift-guarded-down"].slew_steps == 0
+    assert guards["lift-guarded-slew"].slew_steps == 10  # the swing for the first second (0.1 s steps)
+    assert all(type(g.operator) is SequencedLiftOperator for g in guards.values())
+    assert guards["lift-guarded"].levers != guards["lift-guarded-down"].levers == guards["lift-guarded-slew"].levers
 
 
 @pytest.mark.parametrize("seed", [1000, 1001, 1011])

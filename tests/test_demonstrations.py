@@ -79,8 +79,8 @@ def test_records_keep_their_env_kwargs_and_mixed_runs_are_refused(folder, tmp_pa
     run_oracle(ENV, SEEDS[:1], env_kwargs={"difficulty": "hard"}, settings=TINY, cache_dir=hard)
     recs = load_records(hard)
     assert recs[0]["env_kwargs"] == {"difficulty": "hard"}
-    if recs[0]["saved"]:
-        assert collect(recs).env_kwargs == {"difficulty": "hard"}
+    assert recs[0]["saved"], "seed 50000 (hard) is no longer saved by the tiny search: pick another"
+    assert collect(recs).env_kwargs == {"difficulty": "hard"}
     import shutil
 
     both = tmp_path / "both"

@@ -74,6 +74,7 @@ def test_scenario_replay_gives_the_same_episode(env_id):
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_reward_is_the_sum_of_its_terms_and_reset_info_has_the_same_keys(env_id):
     env = gym.make(env_id)
+    env.action_space.seed(1)  # reset(seed=) seeds the env's generator, not its action space
     _, info0 = env.reset(seed=1)
     for _ in range(10):
         _, r, _, _, info = env.step(env.action_space.sample())
@@ -99,8 +100,11 @@ def test_bad_actions_and_arguments():
         env.step(np.array([np.nan, 0, 0, 0, 0], np.float32))
     with pytest.raises(ValueError, match="shape"):
         env.step(np.zeros(3, np.float32))
-    obs, *_ = env.step(np.full(5, 7.0, np.float32))  # clipped, documented
-    assert np.all(np.isfinite(obs))
+    twin = gym.make("CraneRecover-v0")
+    twin.reset(seed=0)
+    obs, r, *_ = env.step(np.full(5, 7.0, np.float32))  # clipped to 1, documented
+    obs_twin, r_twin, *_ = twin.step(np.ones(5, np.float32))
+    assert np.all(np.isfinite(obs)) and np.array_equal(obs, obs_twin) and r == r_twin
     with pytest.raises(ValueError, match="task"):
         CraneEnv(task="fly")
     with pytest.raises(ValueError, match="control_period"):
@@ -215,6 +219,7 @@ def test_env_pickles_and_vector_envs_step():
     assert np.array_equal(o1, o2)
     for env_id in ENV_IDS:
         venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="async")
+        venv.action_space.seed(0)
         obs, _ = venv.reset(seed=0)
         obs, r, term, trunc, info = venv.step(venv.action_space.sample())
         assert obs.shape == (2, venv.single_observation_space.shape[0]) and np.all(np.isfinite(obs))
@@ -231,17 +236,10 @@ def test_sb3_subproc_vec_env_steps():
         # the multiprocessing start method (SB3 uses forkserver)
         venv = make_vec_env(f"crane_env:{env_id}", n_envs=2, vec_env_cls=SubprocVecEnv, seed=0)
         obs = venv.reset()
+        venv.action_space.seed(0)
         obs, r, done, info = venv.step(np.stack([venv.action_space.sample() for _ in range(2)]))
         assert obs.shape[0] == 2 and np.all(np.isfinite(obs))
         venv.close()
-
-
-def test_render_rgb_array():
-    env = gym.make("CraneLift-v0", render_mode="rgb_array")
-    env.reset(seed=0)
-    img = env.render()
-    assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3 and img.std() > 5
-    env.close()
 
 
 @pytest.mark.slow

@@ -372,8 +372,12 @@ def test_tip_over_and_rocking_agree_at_1_600_and_1_1200_s(name):
         return sim, 2.0
 
     (a, dur), (b, _) = start(1 / 600), start(1 / 1200)
-    ta, _ = _record(a, dur)
+    ta, fa = _record(a, dur)
     tb, _ = _record(b, dur)
+    if name == "rocking":  # the scenario is what it claims: d lifts off and sets down again
+        lifted = fa[:, 3] == 0.0
+        assert fa[0, 3] > 0.0 and fa[-1, 3] > 0.0 and lifted.sum() / 600 > 1.0, lifted.sum() / 600  # 2.6 s
+        assert np.all(fa[:, :3] > 0.0)
     tol = 2.5e-3 if name == "tip_ground_failure" else 5e-7
     assert np.abs(ta - tb).max() < tol * DEG, np.abs(ta - tb).max() / DEG
     if name == "tip_ground_failure":

@@ -130,8 +130,9 @@ def test_full_valve_speeds_meet_the_sizing_targets(hsim):
 
 
 def test_relief_valves_cap_every_pressure(hsim):
-    """Telescope driven into its end stop and the boom lifting 5 t against it: every pressure
-    stays at or below its relief setting plus the override at full flow."""
+    """The telescope driven full out into its end stop (the pump's whole flow against it): the
+    supply pressure reaches its relief, and every pressure stays at or below its relief setting
+    plus the override at full flow."""
     hsim.reset(swing=math.pi, elevation=40 * DEG, telescope=18.5, rope=3.0, payload=0.0, drive="hydraulic")
     hsim.command_valves([0, 0, 10, 0])
     cap_s = HYD.p_relief + HYD.q_max / HYD.relief_gain

@@ -157,10 +157,23 @@ def test_energy_balance_with_leakage():
             e += (V1 * (P1 - hyd.p_tank) ** 2 + V2 * (P2 - hyd.p_tank) ** 2) / (2 * hyd.beta)
         return e
 
+    def leak_power():  # W: the laminar leakage flows times the pressure drops they cross
+        pe, w = arr[H.H_PE], 0.0
+        for j in range(4):
+            P1, P2 = sim.chamber_pressures[j]
+            ql, qx1, qx2 = H.leakage_flows(arr, j, P1, P2)
+            w += ql * (P1 - P2) + qx1 * (P1 - pe) + qx2 * (P2 - pe)
+        return w
+
     e0 = compression()
+    e_leak = 0.0
     for u, t in (([0, 0, 0, 8], 3.0), ([0, 7, 0, 0], 3.0), ([6, 0, 0, 0], 4.0), ([0, 0, 0, -6], 3.0), ([0] * 4, 2.0)):
         sim.command_valves(u)
-        sim.advance(t)
+        for _ in range(round(t / sim.dt)):
+            sim.advance(sim.dt)
+            e_leak += sim.dt * leak_power()
     h = sim.hydraulic
     balance = h["energy_pump"] - h["energy_actuators"] - h["energy_dissipated"] - (compression() - e0)
     assert abs(balance) < 0.01 * h["energy_pump"], f"energy balance off by {balance / h['energy_pump']:.3%}"
+    # the leakage acts, and its dissipation (several times the balance's tolerance) is counted
+    assert e_leak > 0.02 * h["energy_pump"], e_leak / h["energy_pump"]

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from oracles import naive
 
 from crane_env.physics import Gravity, Simulator, poses, reference
 from crane_env.physics.model import DHRow, Support
@@ -52,8 +53,15 @@ def _radius(sim, p):
 @pytest.mark.parametrize("pose", POSES)
 @pytest.mark.parametrize(("mode", "yaw"), [("outriggers", 0.0), ("wheels", 0.7)])
 def test_hook_and_tip_positions_are_the_simulators(name, pose, mode, yaw):
+    """poses' and CraneModel's hook and tip are the Simulator's (they run its kinematics); on the
+    reference crane the tip is also the independent DH chain's (tests/oracles/naive.py)."""
     m = MODELS[name]
     sim = _sim(m, pose, mode, yaw)
+    if name == "reference":
+        sw, el, tel, _ = pose
+        fk = naive.paper_fk(naive.upright_qp(q7=sw, q8=math.pi / 2 + el, q9=tel))
+        tip6 = (np.linalg.inv(fk[6]) @ fk[9][:, 3])[:3]  # the tip in the carrier's frame 6
+        np.testing.assert_allclose(sim.base_rotation.T @ (sim.boom_tip - sim.base_position), tip6, atol=1e-9)
     np.testing.assert_array_equal(poses.hook_position(m, *pose, mode=mode, yaw=yaw), sim.hook_position)
     np.testing.assert_array_equal(poses.boom_tip_position(m, *pose[:3], mode=mode, yaw=yaw), sim.boom_tip)
     np.testing.assert_array_equal(m.hook_position(*pose, mode=mode, yaw=yaw), sim.hook_position)

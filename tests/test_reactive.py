@@ -109,5 +109,9 @@ def test_check_lift_failures_finds_a_reaction_where_lift_sequenced_overturns(ben
     klass, n, peak = mod.reactive_cem(
         env, sc, seq, float(info["time"]), OracleSettings(population=3, iterations=1, elites=1)
     )
-    assert n == 3 and klass in (0, 1, 2) and math.isfinite(peak)
+    # its seeded population of 3 (one iteration, the mean first: lift-sequenced's own levers
+    # after the failure) overturns here too, the peak tilt past the env's limit; the full
+    # search's saves are check_lift_failures.py's (README)
+    assert n == 3 and klass == 0
+    assert peak > math.degrees(env.unwrapped.tilt_limit)
     env.close()

@@ -153,6 +153,7 @@ def test_it_is_another_crane_with_its_own_numbers(crane):
         tip, a = sim.boom_tip, sim.x[0:3]
         assert math.hypot(tip[0] - a[0], tip[1] - a[1]) == pytest.approx(radius, abs=1e-9)
         np.testing.assert_array_equal(crane.hook_position(0.4, el, tel, 3.0), sim.hook_position)
+        np.testing.assert_allclose(sim.hook_position, tip - np.array([0.0, 0.0, 3.0]), atol=1e-12)  # plumb
 
 
 def test_static_checks(crane):
@@ -237,6 +238,7 @@ def test_the_lift_operator_reads_this_crane_and_lifts_on_it(crane):
 @pytest.mark.parametrize("env_id", ["CraneLift-v0", "CraneRecover-v0"])
 def test_seeded_resets_draw_scenarios_for_this_crane(crane, env_id):
     env = gym.make(env_id, model=crane)
+    env.action_space.seed(0)
     lo, hi = crane.geometry.telescope_range
     for seed in range(5):
         _, info = env.reset(seed=seed)
@@ -244,7 +246,8 @@ def test_seeded_resets_draw_scenarios_for_this_crane(crane, env_id):
         assert lo <= sc.telescope <= hi
         # the hook hangs above the ground in the drawn pose
         assert crane.hook_position(sc.swing, sc.elevation, sc.telescope, sc.rope)[2] > 0.5
-        env.step(env.action_space.sample())
+        obs, *_ = env.step(env.action_space.sample())
+        assert env.observation_space.contains(obs)
     env.close()
 
 

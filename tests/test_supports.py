@@ -9,7 +9,7 @@ from scipy.optimize import curve_fit
 
 from crane_env.physics import Ground, LuGre, Simulator, reference
 from crane_env.physics import state as L
-from crane_env.physics.contacts import lugre_rate, stribeck
+from crane_env.physics.contacts import bristle_step, lugre_rate_planar, stribeck
 
 DEG = math.pi / 180
 
@@ -106,11 +106,13 @@ def test_unloaded_machine_on_wheels_vertical_frequency_and_damping():
 @pytest.mark.parametrize("v", [1e-3, 0.05, 0.5, 3.0, 20.0])
 def test_lugre_steady_sliding_is_the_stribeck_curve(v):
     """Eq. 7 at constant sliding speed settles at z = eta(v) / sigma_0 sign(v), so eq. 6 gives
-    F / F_n = eta(v) + sigma_2 v: mu_c + (mu_s - mu_c) exp(-|v/v_s|^0.5) + sigma_2 v."""
+    F / F_n = eta(v) + sigma_2 v: mu_c + (mu_s - mu_c) exp(-|v/v_s|^0.5) + sigma_2 v. The law is
+    the simulator's (``lugre_rate_planar``, here along one axis), and so is the step's update of
+    the bristles (``bristle_step``), which must settle at the same deflection."""
     lg = LuGre()
     arr = np.array([lg.mu_s, lg.mu_c, lg.sigma_0, lg.sigma_1, lg.sigma_2, lg.v_s])
     sol = solve_ivp(
-        lambda t, z: [lugre_rate(arr, z[0], v)[0]],
+        lambda t, z: [lugre_rate_planar(arr, z[0], 0.0, v, 0.0)[0]],
         (0, 50.0 / (lg.sigma_0 * v)),
         [0.0],
         method="LSODA",
@@ -119,15 +121,17 @@ def test_lugre_steady_sliding_is_the_stribeck_curve(v):
     )
     assert sol.success
     z = sol.y[0, -1]
-    mu = lg.sigma_0 * z + lg.sigma_1 * lugre_rate(arr, z, v)[0] + lg.sigma_2 * v
+    mu = lg.sigma_0 * z + lg.sigma_1 * lugre_rate_planar(arr, z, 0.0, v, 0.0)[0] + lg.sigma_2 * v
     expected = lg.mu_c + (lg.mu_s - lg.mu_c) * math.exp(-math.sqrt(v / lg.v_s)) + lg.sigma_2 * v
     assert mu == pytest.approx(expected, rel=1e-6)
     assert stribeck(arr, v) == pytest.approx(expected - lg.sigma_2 * v, rel=1e-12)
-    # the step's implicit bristle update has the same fixed point (any step: it is stable)
-    zz, h = 0.0, 0.5 / (lg.sigma_0 * v)
+    # the step's backward-Euler update of the bristles, from rest, at a step of half the
+    # bristles' time constant: it settles at the law's steady deflection
+    zx, zy, h = 0.0, 0.0, 0.5 / (lg.sigma_0 * v)
     for _ in range(500):
-        zz = (zz + h * v) / (1 + h * lg.sigma_0 * v / stribeck(arr, v))
-    assert lg.sigma_0 * zz == pytest.approx(stribeck(arr, v), rel=1e-9)
+        zx, zy, _, _ = bristle_step(arr, zx, zy, v, 0.0, h)
+    assert zy == 0.0
+    assert zx == pytest.approx(z, rel=1e-6)
 
 
 def test_sliding_crane_friction_equals_mu_of_v_times_normal_force():

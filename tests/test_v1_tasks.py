@@ -120,9 +120,11 @@ def test_every_term_is_bounded_under_bang_bang_levers(env_id):
             if a.shape[0] == 5:
                 a[4] = -1.0
             _, r, term, trunc, info = env.step(a)
-            for name, b in bound.items():
-                if name in info:
-                    assert abs(info[name]) <= b + 1e-12, (name, info[name], b)
+            # every term the task reports has a bound here (a new term cannot slip past)
+            terms = {k for k in info if k.startswith("reward_")}
+            assert terms == {f"reward_{n}" for n in env.unwrapped.task.reward_names} and terms <= set(bound)
+            for name in terms:
+                assert abs(info[name]) <= bound[name] + 1e-12, (name, info[name], bound[name])
             if term or trunc:
                 break
 
@@ -252,12 +254,13 @@ def test_every_documented_range_value_gives_a_valid_episode_or_a_clear_error(env
     """Adversarial ranges: each field at each end of its documented bounds. Either the env is
     refused when made (ValueError naming a field of ScenarioRanges) or every episode starts and
     steps with finite observations and rewards (a numerical failure only as info["sim_error"])."""
-    names = set(ScenarioRanges.__dataclass_fields__)
+    refused = []
     for name, value in _documented_extremes():
         try:
             env = gym.make(env_id, ranges={name: value})
         except ValueError as e:
-            assert any(n in str(e) for n in names), (name, value, str(e))
+            assert "cannot give an episode" in str(e) and name in str(e), (name, value, str(e))
+            refused.append((name, value))
             continue
         rng = np.random.default_rng(0)
         for seed in range(2):
@@ -268,6 +271,14 @@ def test_every_documented_range_value_gives_a_valid_episode_or_a_clear_error(env
                 assert np.all(np.isfinite(obs)) and math.isfinite(r), (name, value, info["sim_error"])
                 if term or trunc:
                     break
+    # what cannot give an episode: no elevation or no payload (and a rope as long as the range
+    # allows), and in Lift the ends of the target's ranges and the boom upright
+    expected = [("elevation_deg", (0.0, 0.0)), ("rope", (30.0, 30.0)), ("load_fraction", (0.0, 0.0))]
+    expected += [("max_payload", 0.0)]
+    if env_id == "CraneLift-v1":
+        expected += [("elevation_deg", (78.0, 78.0))]
+        expected += [(f, (v, v)) for f in ("target_radius", "target_height") for v in (0.0, 30.0)]
+    assert sorted(refused) == sorted(expected)
 
 
 def test_the_release_lever_acts_past_half_travel_at_v1():
