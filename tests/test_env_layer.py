@@ -221,7 +221,10 @@ def test_measures_table_is_consistent():
     assert np.all(np.isfinite(m[measure_slice("joints")]))
     np.testing.assert_array_equal(m[measure_slice("normal_force")], sim.support_forces)
     np.testing.assert_array_equal(m[measure_slice("hook")], sim.hook_position)
-    assert m[measure_slice("tilt")][0] == sim.tilt
+    # the tilt is the angle between the carrier's z6 and world z (the rotation read afresh)
+    r22 = np.clip(sim.base_rotation[2, 2], -1.0, 1.0)
+    assert m[measure_slice("tilt")][0] == pytest.approx(math.acos(r22), abs=1e-12)
+    assert m[measure_slice("tilt")][0] > 0.0
     assert m[measure_slice("margin")][0] == sim.stability().margin
     assert m[measure_slice("time")][0] == sim.t
     with pytest.raises(KeyError, match="no measure"):
@@ -309,3 +312,47 @@ def test_ranges_are_checked_against_the_model_not_hard_coded_numbers():
         CraneEnv(ranges=ScenarioRanges(max_payload=1e5))
     with pytest.raises(ValueError, match=r"ScenarioRanges\.elevation_deg"):
         CraneEnv(ranges=ScenarioRanges(elevation_deg=(10.0, 85.0)))
+
+
+def test_a_non_finite_step_leaves_the_state_the_call_started_from():
+    """Simulator: a step that diverges (here from a base velocity of 1e150 m/s, which no step can
+    integrate) ends the call with status 1 and leaves x as the call found it, so the outputs and
+    measures read afterwards are finite; further calls do nothing."""
+    sim = Simulator()
+    sim.reset(payload=1500.0, drive="hydraulic")
+    assert sim.advance(0.2) == 0
+    sim.x[L.V.start] = 1e150
+    x0 = sim.x.copy()
+    assert sim.control(np.zeros(4), 60) == L.STATUS_NONFINITE == sim.status
+    np.testing.assert_array_equal(sim.x, x0)
+    assert np.all(np.isfinite(sim.measures)) and np.all(np.isfinite(sim.support_forces))
+    assert sim.advance(0.1) == L.STATUS_NONFINITE
+    np.testing.assert_array_equal(sim.x, x0)
+
+
+@pytest.mark.parametrize("env_id", ["CraneRecover-v1", "CraneLift-v1", "CraneRecover-v0"])
+@pytest.mark.parametrize("field", ["velocity", "pressure"])
+def test_a_numerical_failure_ends_the_episode_finite_and_charged_as_an_overturn(env_id, field):
+    """The env after a simulator failure: terminated, ``info["sim_error"]`` set, the observation,
+    the reward and every number in info finite, and the reward charged the overturn (no success),
+    so no policy gains from driving the physics into a failure."""
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    env.step(np.zeros(env.action_space.shape))
+    sim = env.unwrapped.sim
+    if field == "velocity":
+        sim.x[L.V.start] = 1e150
+    else:
+        sim.x[L.PCH.start] = 1e300  # a chamber pressure
+    obs, r, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
+    assert terminated and not truncated and info["sim_error"] == "non-finite state"
+    assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
+    assert math.isfinite(r)
+    for k, v in info.items():
+        if isinstance(v, (float, np.ndarray)) and k != "scenario":
+            assert np.all(np.isfinite(v)), k
+    w = env.unwrapped.weights
+    assert info["reward_overturn"] == -w.overturn and not info["is_success"]
+    assert r == pytest.approx(sum(v for k, v in info.items() if k.startswith("reward_")))
+    assert r <= -w.overturn + 1.0  # the shaping terms are small beside it
+    env.close()

@@ -44,6 +44,13 @@ _SIM_ERRORS = {
 }
 
 
+def _number(name: str, v) -> float:
+    """float(v) for a real number (not a bool, a string or None), else ValueError naming the argument."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a number, got {v!r}")
+    return float(v)
+
+
 class CraneEnv(gym.Env):
     """Hydraulic truck crane that can tip over: lift a load (``task="lift"``) or keep the crane
     upright after a ground failure (``task="recover"``).
@@ -138,7 +145,10 @@ class CraneEnv(gym.Env):
     head touches the ground (``info["boom_on_ground"]``: the crane has fallen onto its boom,
     which can prop it up below the tilt limit); Lift: the hook is
     within ``target_tolerance`` of the target with sway under 2 degrees; a numerical failure of
-    the simulator (``info["sim_error"]`` says what; the observation stays finite).
+    the simulator (``info["sim_error"]`` says what; the observation, the reward and the info stay
+    finite, read at the last finite state). A failure is charged as an overturn
+    (``reward_overturn``, no success), so no policy gains from one; ``info["overturned"]`` stays
+    what the crane did.
     Truncation: the time limit (``max_episode_steps`` of the registration: 600 steps = 60 s
     for Lift, 300 = 30 s for Recover), applied by Gymnasium's TimeLimit; never a termination.
     A step after termination (Gymnasium leaves it undefined: call ``reset``) is, at v1, an
@@ -232,6 +242,11 @@ class CraneEnv(gym.Env):
         default_weights = RewardWeights.for_version(self.version)
         if isinstance(ranges, dict):  # over the task's default ranges
             ranges = from_dict("ranges", ranges, default_ranges)
+        elif isinstance(ranges, ScenarioRanges) and difficulty != "standard":
+            raise ValueError(
+                f"difficulty={difficulty!r} picks the default ranges, which ranges=ScenarioRanges(...) replaces: "
+                "give one of them, or ranges as a dict of fields over the difficulty's ranges"
+            )
         if isinstance(reward_weights, dict):
             reward_weights = from_dict("reward_weights", reward_weights, default_weights)
         self.ranges = ranges if ranges is not None else default_ranges
@@ -243,19 +258,26 @@ class CraneEnv(gym.Env):
         self.ranges.check_against(self.base_model)
         self.sim = Simulator(self.base_model)
         self.physics_dt = self.sim.dt
-        frames = round(float(control_period) / self.physics_dt)
-        if not math.isfinite(control_period) or frames < 1 or abs(frames * self.physics_dt - control_period) > 1e-9:
+        period = _number("control_period", control_period)
+        frames = round(period / self.physics_dt) if math.isfinite(period) else 0
+        if frames < 1 or abs(frames * self.physics_dt - period) > 1e-9:
             raise ValueError(
                 f"control_period must be a positive multiple of the physics step {self.physics_dt} s, "
                 f"got {control_period!r}"
             )
         self.frame_skip = frames
-        if not 1.0 <= float(tilt_limit_deg) <= 80.0:
+        if not 1.0 <= _number("tilt_limit_deg", tilt_limit_deg) <= 80.0:
             raise ValueError(f"tilt_limit_deg must be in [1, 80], got {tilt_limit_deg!r}")
         self.tilt_limit = math.radians(float(tilt_limit_deg))
-        if not (math.isfinite(target_tolerance) and target_tolerance > 0):
+        tol = _number("target_tolerance", target_tolerance)
+        if not (math.isfinite(tol) and tol > 0):
             raise ValueError(f"target_tolerance must be > 0, got {target_tolerance!r}")
-        self.target_tolerance = float(target_tolerance)
+        self.target_tolerance = tol
+        if release_action is not None and not isinstance(release_action, (bool, np.bool_)):
+            raise ValueError(f"release_action must be True, False or None, got {release_action!r}")
+        if release_action and not self.task.release_by_default:
+            # only Recover's reward has a release term: elsewhere the lever would drop the load for free
+            raise ValueError(f"release_action is a Recover option: the {task} task has no release cost")
         self.release_action = self.task.release_by_default if release_action is None else bool(release_action)
         #: the release lever's travel past which the payload is dropped (v1: a deliberate push
         #: past half travel, so that a policy's exploration noise around 0 does not drop it)
@@ -324,28 +346,43 @@ class CraneEnv(gym.Env):
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        options = options or {}
+        if options is None:
+            options = {}
+        if not isinstance(options, dict):
+            raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
+        unknown = sorted(str(k) for k in options if k != "scenario")
+        if unknown:
+            raise ValueError(f"options has no key {', '.join(unknown)}; reset knows 'scenario'")
         sc = options.get("scenario")
         kind = self.task.scenario_type
         if sc is None:
             sc = self.sample_scenario()
         elif isinstance(sc, dict):
-            sc = kind(**sc)
+            try:
+                sc = kind(**sc)
+            except TypeError as e:  # a key the scenario does not have, or one it needs
+                names = ", ".join(f.name for f in dataclasses.fields(kind))
+                raise ValueError(f"options['scenario'] is not a {kind.__name__} ({names}): {e}") from None
         elif not isinstance(sc, kind):
             raise ValueError(f"options['scenario'] must be a {kind.__name__} or a dict, got {type(sc).__name__}")
         self.scenario = sc
         sim = self.sim
-        sim.set_model(self._model_for(sc))
-        # a slope the friction cannot hold raises ValueError (sampled slopes stay below it)
-        sim.reset(
-            swing=sc.swing,
-            elevation=sc.elevation,
-            telescope=sc.telescope,
-            rope=sc.rope,
-            payload=sc.payload,
-            drive="hydraulic",
-        )
-        sim.command_valves(sc.initial_voltages)
+        try:
+            sim.set_model(self._model_for(sc))
+            # a slope the friction cannot hold raises ValueError (sampled slopes stay below it)
+            sim.reset(
+                swing=sc.swing,
+                elevation=sc.elevation,
+                telescope=sc.telescope,
+                rope=sc.rope,
+                payload=sc.payload,
+                drive="hydraulic",
+            )
+            sim.command_valves(sc.initial_voltages)
+        except Exception:
+            # a scenario refused half way leaves no half-reset episode behind: step() asks for a reset
+            self.scenario = None
+            raise
         if any(v != 0.0 for v in sc.initial_voltages):
             # the crane is already moving when the agent takes over: run the start motion for
             # PREROLL s so spools, joint rates and sway show it (failures come later)
@@ -384,10 +421,13 @@ class CraneEnv(gym.Env):
         Returns (the clipped action, whether the payload was released now, whether the physics
         is to run: False after a simulator failure). The vector env runs the physics of many
         envs between this and :meth:`_finish_step`."""
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be {self.action_space.shape[0]} numbers, got {action!r}") from None
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not math.isfinite(a.sum()):  # a NaN or an infinity makes the sum non-finite
+        if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {action!r}")
         a = np.minimum(np.maximum(a, -1.0), 1.0)
         if self.scenario is None:
@@ -434,6 +474,15 @@ class CraneEnv(gym.Env):
         overturned = bool(tilt > self.tilt_limit or boom_down)
         self._boom_down = boom_down
         terms, success = self.task.evaluate(a, tilt, overturned, released_now)
+        if self._sim_error:
+            # a numerical failure ends the episode as an overturn would (no policy gains from
+            # one); its terms are read at the last finite state, and none may carry a non-finite
+            # value into the reward
+            terms = {k: (v if math.isfinite(v) else 0.0) for k, v in terms.items()}
+            terms["reward_overturn"] = -self.weights.overturn
+            if "reward_success" in terms:
+                terms["reward_success"] = 0.0
+            success = False
         reward = float(sum(terms.values()))
         terminated = bool(overturned or success or self._sim_error)
         self._overturned = overturned

@@ -14,13 +14,26 @@ from crane_env.physics.model import N_SUPPORTS
 from crane_env.physics.model import PAPER_FRICTION as FRICTION_LEVELS  # the paper's levels: (mu_s, mu_c)
 
 
+def _number(owner: str, name: str, v) -> float:
+    """float(v) for a real number (not a bool, a string or None), else ValueError naming the field."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{owner}.{name} must be a number, got {v!r}")
+    return float(v)
+
+
 def _pair(owner: str, name: str, v, lo_bound=-math.inf, hi_bound=math.inf) -> tuple[float, float]:
-    a = tuple(float(x) for x in v)
-    if len(a) != 2 or not all(math.isfinite(x) for x in a) or a[0] > a[1]:
+    if isinstance(v, (str, bytes)) or not hasattr(v, "__len__") or len(v) != 2:
+        raise ValueError(f"{owner}.{name} must be a finite (low, high) pair with low <= high, got {v!r}")
+    a = tuple(_number(owner, name, x) for x in v)
+    if not all(math.isfinite(x) for x in a) or a[0] > a[1]:
         raise ValueError(f"{owner}.{name} must be a finite (low, high) pair with low <= high, got {v!r}")
     if a[0] < lo_bound or a[1] > hi_bound:
         raise ValueError(f"{owner}.{name} must lie within [{lo_bound}, {hi_bound}], got {v!r}")
     return a
+
+
+#: the ScenarioRanges fields that are one number (the others are (low, high) pairs, but friction)
+_SCALAR_RANGES = ("max_payload", "failure_probability", "moving_probability")
 
 
 @dataclass(frozen=True)
@@ -62,6 +75,8 @@ class ScenarioRanges:
     moving_voltage: tuple[float, float] = (3.0, 8.0)
 
     def __post_init__(self):
+        """Each field checked and stored by its kind (a (low, high) pair, a number, level names),
+        whatever sequence or number type it was given as; ValueError naming the field."""
         o = "ScenarioRanges"
         for f in fields(self):
             v = getattr(self, f.name)
@@ -69,9 +84,10 @@ class ScenarioRanges:
                 if v is not None:
                     object.__setattr__(self, f.name, _pair(o, f.name, v, 0.05, 1.5))
             elif f.name == "friction":
-                if not v or any(n not in FRICTION_LEVELS for n in v):
+                if isinstance(v, str) or not v or any(n not in FRICTION_LEVELS for n in v):
                     raise ValueError(f"{o}.friction must name levels from {tuple(FRICTION_LEVELS)}, got {v!r}")
-            elif isinstance(v, tuple):
+                object.__setattr__(self, f.name, tuple(v))
+            elif f.name not in _SCALAR_RANGES:
                 bounds = {
                     "elevation_deg": (0.0, 90.0),
                     "telescope": (0.0, math.inf),
@@ -88,9 +104,10 @@ class ScenarioRanges:
                 }.get(f.name, (-math.inf, math.inf))
                 object.__setattr__(self, f.name, _pair(o, f.name, v, *bounds))
             else:
-                x = float(v)
+                x = _number(o, f.name, v)
                 if not math.isfinite(x) or x < 0 or (f.name.endswith("probability") and x > 1):
                     raise ValueError(f"{o}.{f.name} must be finite, >= 0 (and <= 1 for a probability), got {v!r}")
+                object.__setattr__(self, f.name, x)
 
     def for_model(self, model) -> ScenarioRanges:
         """These ranges, written for the reference crane, carried over to the crane ``model``:
@@ -166,12 +183,19 @@ class Scenario:
     initial_voltages: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # V, held until acted
 
     def __post_init__(self):
-        if len(self.friction) != N_SUPPORTS:
-            raise ValueError(f"Scenario.friction must hold {N_SUPPORTS} (mu_s, mu_c) pairs, got {len(self.friction)}")
-        if not -1 <= self.failure_support < N_SUPPORTS:
-            raise ValueError(f"Scenario.failure_support must be -1 or 0..7, got {self.failure_support!r}")
+        fr = self.friction
+        if isinstance(fr, str) or not hasattr(fr, "__len__") or len(fr) != N_SUPPORTS:
+            raise ValueError(f"Scenario.friction must hold {N_SUPPORTS} (mu_s, mu_c) pairs, got {fr!r}")
+        for pair in fr:
+            if isinstance(pair, str) or not hasattr(pair, "__len__") or len(pair) != 2:
+                raise ValueError(f"Scenario.friction must hold {N_SUPPORTS} (mu_s, mu_c) pairs, got {fr!r}")
+            for mu in pair:
+                _number("Scenario", "friction", mu)
+        fs = self.failure_support
+        if isinstance(fs, (bool, np.bool_)) or not isinstance(fs, (int, np.integer)) or not -1 <= fs < N_SUPPORTS:
+            raise ValueError(f"Scenario.failure_support must be the integer -1 or 0..7, got {fs!r}")
         for name in ("payload", "swing", "elevation", "telescope", "rope", "slope", "downhill"):
-            if not math.isfinite(getattr(self, name)):
+            if not math.isfinite(_number(type(self).__name__, name, getattr(self, name))):
                 raise ValueError(f"{type(self).__name__}.{name} must be finite, got {getattr(self, name)!r}")
         if len(self.initial_voltages) != 4:
             raise ValueError(f"Scenario.initial_voltages must hold 4 voltages, got {self.initial_voltages!r}")
@@ -211,9 +235,10 @@ class RewardWeights:
 
     def __post_init__(self):
         for f in fields(self):
-            v = float(getattr(self, f.name))
+            v = _number("RewardWeights", f.name, getattr(self, f.name))
             if not math.isfinite(v) or v < 0:
                 raise ValueError(f"RewardWeights.{f.name} must be finite and >= 0, got {getattr(self, f.name)!r}")
+            object.__setattr__(self, f.name, v)
 
     @classmethod
     def for_version(cls, version: int) -> RewardWeights:

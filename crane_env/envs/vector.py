@@ -50,27 +50,38 @@ def default_threads() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def _positive_int(name: str, v) -> int:
+    """int(v) for an integer >= 1 (not a bool), else ValueError naming the argument."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)) or v < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+    return int(v)
+
+
+def _check_actions(actions, n: int, space) -> np.ndarray:
+    """The batch of actions as an array of shape (n,) + the single action's, else ValueError."""
+    a = np.asarray(actions)
+    if a.shape != (n,) + space.shape:
+        raise ValueError(f"actions must have shape {(n,) + space.shape} ({n} rows, one per env), got {a.shape}")
+    return a
+
+
 class _BatchCore:
     """The N envs, their step counters and the thread pool (shared by both faces)."""
 
     def __init__(self, env_id: str, num_envs: int, n_threads: int | None, env_kwargs: dict | None):
-        if env_id.startswith("crane_env:"):
+        if isinstance(env_id, str) and env_id.startswith("crane_env:"):
             env_id = env_id.split(":", 1)[1]
         if env_id not in ENV_SPECS:
             raise ValueError(f"env_id must be one of {tuple(ENV_SPECS)}, got {env_id!r}")
-        if int(num_envs) < 1:
-            raise ValueError(f"num_envs must be >= 1, got {num_envs!r}")
+        n = _positive_int("num_envs", num_envs)
         task, max_steps, version = ENV_SPECS[env_id]
         kw = dict(env_kwargs or {})
         if "task" in kw or "version" in kw:
             raise ValueError("env_kwargs must not set task or version: they follow env_id")
-        self.max_episode_steps = int(kw.pop("max_episode_steps", max_steps))
+        self.max_episode_steps = _positive_int("max_episode_steps", kw.pop("max_episode_steps", max_steps))
         self.env_id = env_id
-        self.envs = [CraneEnv(task=task, version=version, **kw) for _ in range(int(num_envs))]
-        n = int(num_envs)
-        self.n_threads = min(n, default_threads() if n_threads is None else int(n_threads))
-        if self.n_threads < 1:
-            raise ValueError(f"n_threads must be >= 1, got {n_threads!r}")
+        self.envs = [CraneEnv(task=task, version=version, **kw) for _ in range(n)]
+        self.n_threads = min(n, default_threads() if n_threads is None else _positive_int("n_threads", n_threads))
         # the calling thread takes jobs too, the pool's n_threads - 1 the others
         self._pool = ThreadPoolExecutor(self.n_threads - 1) if self.n_threads > 1 else None
         self.elapsed = np.zeros(n, dtype=np.int64)
@@ -187,7 +198,7 @@ class CraneVectorEnv(VectorEnv):
     ``max_episode_steps``, default the registration's). Infos are batched as Gymnasium's own
     vector envs do (``info[key][i]`` with a ``_key`` mask)."""
 
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"]}
 
     def __init__(
         self,
@@ -204,7 +215,9 @@ class CraneVectorEnv(VectorEnv):
         self.observation_space = batch_space(first.observation_space, self.num_envs)
         self.action_space = batch_space(first.action_space, self.num_envs)
         self.spec = None
-        self.render_mode = None
+        # the sub-envs' render mode: rgb_array frames come back as a tuple, one per env (as
+        # Gymnasium's own vector envs return them); "human" is the single env's viewer only
+        self.render_mode = first.render_mode if first.render_mode == "rgb_array" else None
         self._obs = np.zeros((self.num_envs,) + first.observation_space.shape, np.float32)
         self._rewards = np.zeros(self.num_envs)
         self._term = np.zeros(self.num_envs, dtype=bool)
@@ -221,18 +234,37 @@ class CraneVectorEnv(VectorEnv):
         return self._core.n_threads
 
     def reset(self, *, seed=None, options: dict | None = None):
+        """Reset every env, or with ``options["reset_mask"]`` (a bool array, one per env, as
+        Gymnasium 1.x's vector envs take it) only the masked ones; the others keep their
+        observation and their pending autoreset."""
+        seeds = _seeds(seed, self.num_envs)
+        mask = None
+        if options is not None and "reset_mask" in options:
+            options = dict(options)
+            mask = np.asarray(options.pop("reset_mask"))
+            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_ or not mask.any():
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},) with a True, got {mask!r}"
+                )
         items = []
-        for i, s in enumerate(_seeds(seed, self.num_envs)):
+        for i, s in enumerate(seeds):
+            if mask is not None and not mask[i]:
+                continue
             obs, info = self._core.reset_one(i, s, options)
             self._obs[i] = obs
+            self._autoreset[i] = self._term[i] = self._trunc[i] = False
             items.append((i, info))
-        self._autoreset[:] = False
         return self._obs.copy(), self._batch_infos(items)
 
+    def render(self) -> tuple | None:
+        """The sub-envs' frames, a tuple of (H, W, 3) uint8 arrays (``render_mode="rgb_array"``
+        in ``env_kwargs``); None without a render mode."""
+        if self.render_mode is None:
+            return None
+        return tuple(e.render() for e in self.envs)
+
     def step(self, actions):
-        actions = np.asarray(actions)
-        if actions.shape[0] != self.num_envs:
-            raise ValueError(f"actions must have {self.num_envs} rows, got {actions.shape}")
+        actions = _check_actions(actions, self.num_envs, self.single_action_space)
         items = []
         stepping = [i for i in range(self.num_envs) if not self._autoreset[i]]
         resetting = [i for i in range(self.num_envs) if self._autoreset[i]]
@@ -350,7 +382,7 @@ if _SB3VecEnv is not None:
             return self._buf_obs.copy()
 
         def step_async(self, actions) -> None:
-            self._actions = np.asarray(actions)
+            self._actions = _check_actions(actions, self.num_envs, self.action_space)
 
         def _reset_on_done(self, i: int, result: tuple) -> tuple:
             """SB3's autoreset of env i within its step job: (obs, reward, done, info, reset info)."""

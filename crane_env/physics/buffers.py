@@ -63,6 +63,7 @@ WORK_SHAPES = (
     ("xp", (NX,)),
     ("counts", (NCOUNT,)),
     ("energy", (4,)),
+    ("xs", (NX,)),
 )
 assert tuple(n for n, _ in PARAM_SHAPES) == Params._fields
 assert tuple(n for n, _ in WORK_SHAPES) == Work._fields

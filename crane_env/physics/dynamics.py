@@ -78,6 +78,8 @@ class Work(NamedTuple):
     counts: np.ndarray  # (NCOUNT,) the integrator's event counters (state.EVENT_COUNTS)
     energy: np.ndarray  # (4,) energy check of the last control call (integrator.energy_check): drive work, J;
     # its sum of magnitudes, J; the energy created beyond it, J; the tolerance, J
+    xs: np.ndarray  # (NX,) the state at the start of the control call (integrator.advance restores it
+    # after a non-finite step)
 
 
 def make_work() -> Work:
@@ -109,6 +111,7 @@ def make_work() -> Work:
         np.zeros(NX),
         np.zeros(NCOUNT),
         np.zeros(4),
+        np.zeros(NX),
     )
 
 

@@ -483,8 +483,9 @@ def step(prm, cfg, x, drive, w, out, dt):
     substeps of at most ``EVENT_SUBSTEP_LENGTH``, and so are the steps of the
     ``EVENT_TAIL_TIME`` after it, while the contact transient decays (lengths, so the event is
     resolved alike at every dt; at the default 1/600 s: 16 substeps, a tail of 2 steps).
-    ``out`` receives the forces at the (last sub)step's predicted state. On a non-finite result
-    or a singular iteration matrix x is left at its last finite value and the status says which.
+    ``out`` receives the forces at the (last sub)step's predicted state. On a singular iteration
+    matrix x is left at its last finite value and on a non-finite result it holds that result
+    (``advance`` restores the state its call started from); the status says which.
     """
     xp = w.xp
     alpha, gam, om = bdf_coefficients(x, dt)
@@ -562,7 +563,9 @@ def advance(prm, cfg, x, drive, w, out, dt, n_steps):
     """n_steps physics steps of dt (s); stops early on a failed step. Returns (steps, status).
 
     The call's energy balance is checked at its end (``energy_check``: STATUS_ENERGY when it
-    created energy no drive put in). On return ``out`` holds the forces at the final state.
+    created energy no drive put in). A step whose result is not finite (STATUS_NONFINITE) leaves
+    x as the call found it (kept in w.xs), so what is read afterwards is a finite state. On
+    return ``out`` holds the forces at the final state.
     """
     status = STATUS_OK
     done = 0
@@ -571,9 +574,14 @@ def advance(prm, cfg, x, drive, w, out, dt, n_steps):
         kin0, pot0 = system_energy(prm, cfg, x, drive, w)
         w.energy[0] = 0.0
         w.energy[1] = 0.0
+        for i in range(NX):
+            w.xs[i] = x[i]
     for _ in range(n_steps):
         status = step(prm, cfg, x, drive, w, out, dt)
         if status != STATUS_OK:
+            if status == STATUS_NONFINITE:
+                for i in range(NX):
+                    x[i] = w.xs[i]
             break
         done += 1
     if status == STATUS_OK and done > 0:

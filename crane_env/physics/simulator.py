@@ -306,8 +306,9 @@ class Simulator:
         """Simulate ``duration`` seconds (rounded to whole physics steps). Returns the status
         (0 ok; 1 non-finite state; 2 singular iteration matrix; 3 energy created: the call's
         energy balance, :attr:`energy_balance`, shows energy no drive put in): after a failure
-        the state stays at its last finite value (after 3: where the call ended) and further
-        calls do nothing.
+        the state is finite and further calls do nothing (after 1: the state the call started
+        from; after 2: the last step's; after 3: where the call ended), and so are the outputs
+        and measures read from it.
         """
         if not math.isfinite(duration) or duration < 0:
             raise ValueError(f"duration must be finite and >= 0, got {duration!r}")

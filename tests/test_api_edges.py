@@ -1,0 +1,198 @@
+"""Bad input at the Gymnasium surface gets a ValueError naming what is wrong, never a TypeError
+from deep inside, a silently wrong value or a half-done reset; the vector envs take Gymnasium
+1.x's partial reset and render their sub-envs."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import crane_env  # noqa: F401
+from crane_env.envs import CraneEnv, Scenario
+from crane_env.envs.scenario import RewardWeights, ScenarioRanges
+from crane_env.envs.vector import CraneSB3VecEnv, CraneVectorEnv
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"swing": 5}, "swing"),
+        ({"swing": "ab"}, "swing"),
+        ({"telescope": (10.0, "x")}, "telescope"),
+        ({"load_fraction": 0.5}, "load_fraction"),
+        ({"pad_friction": 0.5}, "pad_friction"),
+        ({"max_payload": "100"}, "max_payload"),
+        ({"max_payload": None}, "max_payload"),
+        ({"failure_probability": "0.5"}, "failure_probability"),
+        ({"moving_probability": True}, "moving_probability"),
+        ({"friction": "high"}, "friction"),
+    ],
+)
+def test_scenario_ranges_refuse_wrong_kinds_naming_the_field(kwargs, field):
+    with pytest.raises(ValueError, match=f"ScenarioRanges.{field}"):
+        ScenarioRanges(**kwargs)
+    with pytest.raises(ValueError, match=field):
+        gym.make("CraneLift-v1", ranges=kwargs)
+
+
+def test_scenario_ranges_store_what_they_were_given_as_numbers_and_pairs():
+    r = ScenarioRanges(swing=[-1, 1], telescope=np.array([10.0, 12.0]), max_payload=5000, friction=["high"])
+    assert r.swing == (-1.0, 1.0) and r.telescope == (10.0, 12.0) and r.friction == ("high",)
+    assert type(r.max_payload) is float and r.max_payload == 5000.0
+    assert type(RewardWeights(alive=1).alive) is float
+    for bad in ("0.1", None, True):
+        with pytest.raises(ValueError, match="RewardWeights.alive"):
+            RewardWeights(alive=bad)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"control_period": float("nan")}, "control_period"),
+        ({"control_period": float("inf")}, "control_period"),
+        ({"control_period": "0.1"}, "control_period"),
+        ({"control_period": None}, "control_period"),
+        ({"tilt_limit_deg": None}, "tilt_limit_deg"),
+        ({"target_tolerance": "0.5"}, "target_tolerance"),
+        ({"target_tolerance": None}, "target_tolerance"),
+        ({"release_action": "no"}, "release_action"),
+    ],
+)
+def test_env_arguments_of_the_wrong_kind_are_value_errors_naming_them(kwargs, field):
+    with pytest.raises(ValueError, match=field):
+        CraneEnv(task="recover", version=1, **kwargs)
+
+
+def test_a_release_lever_is_refused_where_the_task_has_no_release_cost():
+    """Lift's reward has no release term: a release lever there would drop the load for free."""
+    with pytest.raises(ValueError, match="release_action is a Recover option"):
+        gym.make("CraneLift-v1", release_action=True)
+    assert gym.make("CraneLift-v1", release_action=False).action_space.shape == (4,)
+    assert gym.make("CraneRecover-v1", release_action=False).action_space.shape == (4,)
+
+
+def test_a_difficulty_beside_ranges_that_replace_its_ranges_is_refused():
+    with pytest.raises(ValueError, match="difficulty"):
+        gym.make("CraneRecover-v1", difficulty="hard", ranges=ScenarioRanges())
+    hard = gym.make("CraneRecover-v1", difficulty="hard", ranges={"slope_deg": (0.0, 1.0)}).unwrapped.ranges
+    assert hard.slope_deg == (0.0, 1.0)
+    assert hard.load_fraction == CraneEnv.default_ranges("recover", 1, "hard").load_fraction
+
+
+def test_actions_of_the_wrong_shape_or_kind_and_huge_levers():
+    env = gym.make("CraneLift-v1").unwrapped
+    env.reset(seed=0)
+    for bad in (np.zeros((1, 4)), np.zeros((4, 1)), 0.5, [0.0, 0.0, 0.0]):
+        with pytest.raises(ValueError, match=r"shape \(4,\)"):
+            env.step(bad)
+    with pytest.raises(ValueError, match="4 numbers"):
+        env.step({"a": 1})
+    twin = gym.make("CraneLift-v1").unwrapped
+    twin.reset(seed=0)
+    # finite levers so large that their sum would overflow are levers at full travel
+    o1, r1, *_ = env.step(np.array([1e308, 1e308, 0.0, 0.0]))
+    o2, r2, *_ = twin.step(np.array([1.0, 1.0, 0.0, 0.0]))
+    assert np.array_equal(o1, o2) and r1 == r2
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([1e308, np.nan, 0.0, 0.0]))
+
+
+def test_reset_options_are_checked_and_a_refused_scenario_leaves_no_half_reset_episode():
+    env = gym.make("CraneRecover-v1").unwrapped
+    _, info = env.reset(seed=0)
+    sc = info["scenario"]
+    d = sc.to_dict()
+    with pytest.raises(ValueError, match="options must be a dict"):
+        env.reset(options="abc")
+    with pytest.raises(ValueError, match="scenaro"):
+        env.reset(options={"scenaro": sc})  # a typo is not ignored
+    with pytest.raises(ValueError, match="bogus"):
+        env.reset(options={"scenario": {**d, "bogus": 1}})
+    with pytest.raises(ValueError, match="is not a Scenario"):
+        env.reset(options={"scenario": {"payload": 100.0}})
+    with pytest.raises(ValueError, match="payload"):
+        env.reset(options={"scenario": {**d, "payload": "100"}})
+    with pytest.raises(ValueError, match="failure_support"):
+        dataclasses.replace(sc, failure_support=1.5)
+    with pytest.raises(ValueError, match="friction"):
+        dataclasses.replace(sc, friction=((0.5,),) * 8)
+    # a scenario refused by the simulator's reset (a rope out of range) after the model was set:
+    # the env asks for a reset instead of running the old episode on the new model
+    env.reset(seed=0)
+    env.step(np.zeros(5))
+    with pytest.raises(ValueError, match="rope"):
+        env.reset(options={"scenario": dataclasses.replace(sc, rope=0.5, failure_support=-1)})
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(5))
+    obs, info = env.reset(seed=0)  # and a good reset is the same as a fresh env's
+    fresh = gym.make("CraneRecover-v1").unwrapped
+    obs_f, _ = fresh.reset(seed=0)
+    assert np.array_equal(obs, obs_f)
+    assert isinstance(info["scenario"], Scenario)
+
+
+def test_the_batched_vector_env_resets_only_the_masked_envs():
+    """Gymnasium 1.x's partial reset, as its SyncVectorEnv does it, bit for bit."""
+    z = np.zeros((3, 5), np.float32)
+    sync = gym.make_vec("CraneRecover-v1", num_envs=3, vectorization_mode="sync")
+    bat = CraneVectorEnv("CraneRecover-v1", num_envs=3, n_threads=2)
+    out = []
+    for v in (sync, bat):
+        v.reset(seed=0)
+        v.step(z)
+        v.step(z)
+        mask = np.array([True, False, False])
+        obs, info = v.reset(seed=5, options={"reset_mask": mask})
+        assert mask.tolist() == [True, False, False]  # the caller's options are left alone
+        assert info["_time"].tolist() == [True, False, False]
+        o2, r2, *_ = v.step(z)
+        out.append((obs, o2, r2))
+    for a, b in zip(out[0], out[1], strict=True):
+        assert np.array_equal(a, b)
+    with pytest.raises(ValueError, match="reset_mask"):
+        bat.reset(options={"reset_mask": np.array([False, False, False])})
+    with pytest.raises(ValueError, match="reset_mask"):
+        bat.reset(options={"reset_mask": np.array([1, 0, 0])})
+    sync.close()
+    bat.close()
+
+
+def test_the_vector_faces_check_the_batch_of_actions_and_their_arguments():
+    bat = CraneVectorEnv("CraneRecover-v1", num_envs=2, n_threads=1)
+    bat.reset(seed=0)
+    for bad in (0.0, np.zeros((3, 5)), np.zeros((2, 4)), np.zeros(5)):
+        with pytest.raises(ValueError, match="actions must have shape"):
+            bat.step(bad)
+    bat.close()
+    sb3 = CraneSB3VecEnv("CraneRecover-v1", num_envs=2, n_threads=1)
+    sb3.reset()
+    for bad in (np.zeros((3, 5)), np.zeros((1, 5)), 0.0):
+        with pytest.raises(ValueError, match="actions must have shape"):
+            sb3.step(bad)
+    sb3.close()
+    for kw, field in (
+        ({"num_envs": 2.5}, "num_envs"),
+        ({"num_envs": 0}, "num_envs"),
+        ({"n_threads": 0}, "n_threads"),
+        ({"env_kwargs": {"max_episode_steps": 0}}, "max_episode_steps"),
+        ({"env_kwargs": {"max_episode_steps": None}}, "max_episode_steps"),
+        ({"env_id": 3}, "env_id"),
+    ):
+        with pytest.raises(ValueError, match=field):
+            CraneVectorEnv(**{"env_id": "CraneRecover-v1", "num_envs": 2, **kw})
+
+
+def test_the_batched_vector_env_renders_its_sub_envs():
+    bat = CraneVectorEnv("CraneLift-v1", num_envs=2, n_threads=1, env_kwargs={"render_mode": "rgb_array"})
+    assert bat.render_mode == "rgb_array"
+    bat.reset(seed=0)
+    frames = bat.render()
+    assert isinstance(frames, tuple) and len(frames) == 2
+    assert all(f.dtype == np.uint8 and f.shape == (480, 640, 3) for f in frames)
+    bat.close()
+    plain = CraneVectorEnv("CraneLift-v1", num_envs=2, n_threads=1)
+    assert plain.render_mode is None and plain.render() is None
+    plain.close()
