@@ -706,7 +706,7 @@ RESPONSES = {"winch-out": WINCH_OUT, "set-down": SET_DOWN, "set-down-slew": SET_
 #: outrigger (:func:`slew_direction`) for the first ``SLEW_S`` seconds after the trigger. Found
 #: where ``set-down`` fails: a search over valve schedules from the trigger on
 #: (``benchmarks/check_lift_responses.py --search``, privileged, per scenario) saved about half
-#: of the scenarios ``set-down`` loses behind a perfect trigger (22 of 35 on the three sets of
+#: of the scenarios ``set-down`` loses behind a perfect trigger (22 of 39 on the three sets of
 #: 2,000), nearly all by swinging hard in the first second, and by the swing itself: in a
 #: scratch analysis of 21 such saves, the same schedules with the swing zeroed kept 4, with it
 #: reversed 2, and the way that saved was toward the failing outrigger where it lay within about

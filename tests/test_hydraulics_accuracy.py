@@ -2,7 +2,7 @@
 
 The step under test is ``Simulator.advance`` with ``drive="hydraulic"`` (linearly implicit
 BDF2 with restarts and substeps at valve events) at the default step ``model.dt`` = 1/600 s,
-chosen for these criteria (at 5 ms they failed: 9.3 % and 3.3 mm; see integrator.py). The reference
+chosen for these criteria (at 5 ms they fail: 9.1 % and 2.6 mm, ``benchmarks/bench_moonshot.py``). The reference
 integrates ``crane_env.physics.integrator.derivatives`` -- the same equations, hydraulic states
 included (spools, chamber pressures, cavitation voids, pump flow, drum, energies; the pump-line
 pressures are solved inside) -- with scipy's Radau at rtol 1e-9
@@ -26,8 +26,9 @@ Criteria (fixed by the project's issue; not to be relaxed):
    1.25 ms); measured 1.6-23 (orders 0.7-4.5: second order where the flow is smooth, first
    order through the valve events' restarts, which set the swing's 1e-5 rad at 1.25 ms).
 
-Measured at 1/600 s: 1.46 % of the 28.1 MPa peak (winch P1, in the ringing after the last
-stop), positions within 0.28 mm (swing arc at the load radius; rope 0.17 mm, drum 0.19 mm).
+Measured at 1/600 s (``pytest -s -k "2pct or 1mm"``, 2026-12-24): 1.47 % of the 28.1 MPa peak
+(winch P1, in the ringing after the last stop), positions within 0.38 mm (swing arc at the load
+radius; rope 0.18 mm, drum 0.21 mm).
 
 The reference's own error (checked against rtol 1e-11, atol / 100) is below 1e-4 of the peak
 pressure and 1e-6 m, far below the thresholds.
@@ -300,9 +301,9 @@ def _assert_criteria(e: dict, dt: float, label: str) -> None:
 def test_moonshot_options_meet_the_criteria_at_1_300_s():
     """With the winch substepped and the coupling weight 0.8 the step of 1/300 s (twice the
     default) meets criteria 1 and 2 against the same reference (the options change the scheme,
-    not the equations). Measured: 1.14 % of the peak pressure (winch P1, the ringing after the
-    last stop), positions within 0.65 mm (the swing arc, at a support's contact event in the
-    ringing); the default scheme at 1/300 s: 5.1 %, 1.04 mm."""
+    not the equations). Measured (``pytest -s -k moonshot``, 2026-12-24): 1.37 % of the peak
+    pressure (winch P1, the ringing after the last stop), positions within 0.55 mm (the swing arc
+    and the rope); the default scheme at 1/300 s: 5.26 %, 1.15 mm (``bench_moonshot.py``)."""
     dt = 1.0 / 300.0
     e = errors(step_run(dt, MOONSHOT), on_grid(reference_run(), dt))
     _assert_criteria(e, dt, "winch substeps 1/1200 s + theta 0.8")

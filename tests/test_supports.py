@@ -135,11 +135,11 @@ def test_lugre_steady_sliding_is_the_stribeck_curve(v):
 
 
 def test_sliding_crane_friction_equals_mu_of_v_times_normal_force():
-    """The whole machine sliding on its wheels (low friction): total friction / total normal
+    """The whole machine sliding sideways on its wheels (low friction): total friction / total normal
     force follows mu(v) = eta(v) + sigma_2 v at the current speed."""
     sim = Simulator(reference().with_friction(0.08, 0.03))
     sim.reset(payload=0.0, mode="wheels", elevation=10 * DEG, telescope=9.5, rope=2.0)
-    sim.x[L.V_LIN] += sim.base_rotation.T @ np.array([0.0, 3.0, 0.0])  # 3 m/s along the carrier
+    sim.x[L.V_LIN] += sim.base_rotation.T @ np.array([0.0, 3.0, 0.0])  # 3 m/s sideways (world y)
     lg = sim.model.supports[4].friction
     arr = np.array([lg.mu_s, lg.mu_c, lg.sigma_0, lg.sigma_1, lg.sigma_2, lg.v_s])
     for _ in range(10):

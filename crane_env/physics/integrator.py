@@ -46,10 +46,11 @@ The step is set by the hydraulics: the winch drum (J / r^2 = 1.6 t) on its motor
 (no leakage in the paper's model) rings at 12-17 Hz after a stop, lightly damped, and BDF2's
 relative phase error, about (omega dt)^2 / 3 (4-7 % at 5 ms, 0.5-1 % at 1/600 s over
 12-17 Hz), accumulates over the ringing. In a lift-swing-lower manoeuvre the chamber pressures
-are within 1.5 % of their peak and every actuator position within 0.3 mm at 1/600 s; at 5 ms
-they were 9.3 % and 3.3 mm (2.5 ms: 3.3 %, 2 ms: 2.1 %), against the 2 % and 1 mm asked. The
-mechanics alone meets its criteria at 5 ms too (``Simulator(dt=0.005)`` is about 3x faster where
-the hydraulic transients do not matter).
+are within 1.5 % of their peak and every actuator position within 0.4 mm at 1/600 s (1.47 %,
+0.38 mm); at 5 ms 9.1 % and 2.6 mm (1/300 s: 5.3 %, 1.2 mm; ``benchmarks/bench_moonshot.py``),
+against the 2 % and 1 mm asked. The mechanics alone meets its criteria at 5 ms too
+(``Simulator(dt=0.005)``, a third of the steps, where the hydraulic transients do not matter;
+tests/test_integrator.py).
 
 ``derivatives`` evaluates the same equations as an ODE right-hand side (for scipy's
 ``solve_ivp`` reference solutions and the energy test).
