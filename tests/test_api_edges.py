@@ -29,6 +29,7 @@ from crane_env.envs.vector import CraneSB3VecEnv, CraneVectorEnv
         ({"failure_probability": "0.5"}, "failure_probability"),
         ({"moving_probability": True}, "moving_probability"),
         ({"friction": "high"}, "friction"),
+        ({"friction": {"high", "low"}}, "friction"),  # a set's order would change the draws
     ],
 )
 def test_scenario_ranges_refuse_wrong_kinds_naming_the_field(kwargs, field):
@@ -55,6 +56,8 @@ def test_scenario_ranges_store_what_they_were_given_as_numbers_and_pairs():
         ({"control_period": float("inf")}, "control_period"),
         ({"control_period": "0.1"}, "control_period"),
         ({"control_period": None}, "control_period"),
+        ({"control_period": 1e308}, "control_period"),
+        ({"control_period": 1e4}, "control_period"),
         ({"tilt_limit_deg": None}, "tilt_limit_deg"),
         ({"target_tolerance": "0.5"}, "target_tolerance"),
         ({"target_tolerance": None}, "target_tolerance"),
@@ -144,9 +147,10 @@ def test_the_batched_vector_env_resets_only_the_masked_envs():
         v.reset(seed=0)
         v.step(z)
         v.step(z)
-        mask = np.array([True, False, False])
-        obs, info = v.reset(seed=5, options={"reset_mask": mask})
-        assert mask.tolist() == [True, False, False]  # the caller's options are left alone
+        opts = {"reset_mask": np.array([True, False, False])}
+        obs, info = v.reset(seed=5, options=opts)
+        if v is bat:
+            assert "reset_mask" in opts  # the caller's options are left alone (SyncVectorEnv pops it)
         assert info["_time"].tolist() == [True, False, False]
         o2, r2, *_ = v.step(z)
         out.append((obs, o2, r2))
@@ -166,6 +170,14 @@ def test_the_vector_faces_check_the_batch_of_actions_and_their_arguments():
     for bad in (0.0, np.zeros((3, 5)), np.zeros((2, 4)), np.zeros(5)):
         with pytest.raises(ValueError, match="actions must have shape"):
             bat.step(bad)
+    # a NaN in the last row is refused before the first row's env moves or drops its load
+    t0 = [e.sim.t for e in bat.envs]
+    bad = np.zeros((2, 5))
+    bad[0, 4] = 1.0  # env 0 would release its payload
+    bad[1, 0] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        bat.step(bad)
+    assert [e.sim.t for e in bat.envs] == t0 and bat.envs[0].sim.payload > 0.0
     bat.close()
     sb3 = CraneSB3VecEnv("CraneRecover-v1", num_envs=2, n_threads=1)
     sb3.reset()
@@ -187,7 +199,8 @@ def test_the_vector_faces_check_the_batch_of_actions_and_their_arguments():
 
 def test_the_batched_vector_env_renders_its_sub_envs():
     bat = CraneVectorEnv("CraneLift-v1", num_envs=2, n_threads=1, env_kwargs={"render_mode": "rgb_array"})
-    assert bat.render_mode == "rgb_array"
+    assert bat.render_mode == "rgb_array" and bat.metadata["render_fps"] == 10
+    assert bat.metadata["render_modes"] is not CraneVectorEnv.metadata["render_modes"]  # its own copy
     bat.reset(seed=0)
     frames = bat.render()
     assert isinstance(frames, tuple) and len(frames) == 2

@@ -352,7 +352,10 @@ def test_a_numerical_failure_ends_the_episode_finite_and_charged_as_an_overturn(
         if isinstance(v, (float, np.ndarray)) and k != "scenario":
             assert np.all(np.isfinite(v)), k
     w = env.unwrapped.weights
+    # charged exactly as an overturn at the tilt limit: the overturn once, the tilt term at its
+    # bound, no alive reward, no success
     assert info["reward_overturn"] == -w.overturn and not info["is_success"]
+    assert info["reward_tilt"] == -w.tilt and info.get("reward_alive", 0.0) == 0.0
     assert r == pytest.approx(sum(v for k, v in info.items() if k.startswith("reward_")))
     assert r <= -w.overturn + 1.0  # the shaping terms are small beside it
     env.close()

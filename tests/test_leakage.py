@@ -170,7 +170,7 @@ def test_energy_balance_with_leakage():
     for u, t in (([0, 0, 0, 8], 3.0), ([0, 7, 0, 0], 3.0), ([6, 0, 0, 0], 4.0), ([0, 0, 0, -6], 3.0), ([0] * 4, 2.0)):
         sim.command_valves(u)
         for _ in range(round(t / sim.dt)):
-            sim.advance(sim.dt)
+            assert sim.advance(sim.dt) == 0
             e_leak += sim.dt * leak_power()
     h = sim.hydraulic
     balance = h["energy_pump"] - h["energy_actuators"] - h["energy_dissipated"] - (compression() - e0)

@@ -19,7 +19,7 @@ from gymnasium import spaces
 
 from crane_env.envs.observation import COMMON, MARGIN_CAP, OBS_BOUND, observe_common, scale_and_clip, table
 from crane_env.envs.sampler import PREROLL, ScenarioSampler
-from crane_env.envs.scenario import RewardWeights, Scenario, ScenarioRanges
+from crane_env.envs.scenario import RewardWeights, Scenario, ScenarioRanges, check_number
 from crane_env.envs.tasks import TASKS, Task
 from crane_env.envs.tasks.base import check_version
 from crane_env.physics import Simulator, reference
@@ -42,13 +42,6 @@ _SIM_ERRORS = {
     2: "singular mass matrix",
     3: "energy created (the control step made energy the drives did not put in)",
 }
-
-
-def _number(name: str, v) -> float:
-    """float(v) for a real number (not a bool, a string or None), else ValueError naming the argument."""
-    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a number, got {v!r}")
-    return float(v)
 
 
 class CraneEnv(gym.Env):
@@ -180,6 +173,10 @@ class CraneEnv(gym.Env):
       down to the paper's ice-like 0.08) with the site slope kept to what the pads hold; named
       difficulties; ranges checked at construction (v0 too). v0 stays registered, unchanged, for
       its bundled policies and published figures; Gymnasium warns that v1 is newer.
+    - Both versions, 2026-12-24 (fixes where they were broken; every other episode bit for bit
+      the same): a simulator failure gave a NaN reward and NaN info, and is now charged as an
+      overturn at the tilt limit with finite observation, reward and info; ``release_action=True``
+      for Lift, whose reward has no release cost, is refused (it dropped the load for free).
     - v0: first release. Changed before any published release (so the id stays v0):
       2026-12-16, the physics step 5 ms -> 1/600 s (the hydraulic drive's accuracy) and
       falling onto the boom head ends the episode as an overturn (``info["boom_on_ground"]``).
@@ -258,18 +255,18 @@ class CraneEnv(gym.Env):
         self.ranges.check_against(self.base_model)
         self.sim = Simulator(self.base_model)
         self.physics_dt = self.sim.dt
-        period = _number("control_period", control_period)
-        frames = round(period / self.physics_dt) if math.isfinite(period) else 0
+        period = check_number("control_period", control_period)
+        frames = round(period / self.physics_dt) if math.isfinite(period) and 0.0 < period <= 60.0 else 0
         if frames < 1 or abs(frames * self.physics_dt - period) > 1e-9:
             raise ValueError(
                 f"control_period must be a positive multiple of the physics step {self.physics_dt} s, "
-                f"got {control_period!r}"
+                f"at most 60 s, got {control_period!r}"
             )
         self.frame_skip = frames
-        if not 1.0 <= _number("tilt_limit_deg", tilt_limit_deg) <= 80.0:
+        if not 1.0 <= check_number("tilt_limit_deg", tilt_limit_deg) <= 80.0:
             raise ValueError(f"tilt_limit_deg must be in [1, 80], got {tilt_limit_deg!r}")
         self.tilt_limit = math.radians(float(tilt_limit_deg))
-        tol = _number("target_tolerance", target_tolerance)
+        tol = check_number("target_tolerance", target_tolerance)
         if not (math.isfinite(tol) and tol > 0):
             raise ValueError(f"target_tolerance must be > 0, got {target_tolerance!r}")
         self.target_tolerance = tol
@@ -346,6 +343,10 @@ class CraneEnv(gym.Env):
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
+        # until this reset has succeeded there is no episode: a reset refused half way (bad
+        # options, a draw that finds no start, a scenario the simulator refuses) leaves none
+        # behind, and step() asks for a reset
+        self.scenario = None
         if options is None:
             options = {}
         if not isinstance(options, dict):
@@ -365,24 +366,19 @@ class CraneEnv(gym.Env):
                 raise ValueError(f"options['scenario'] is not a {kind.__name__} ({names}): {e}") from None
         elif not isinstance(sc, kind):
             raise ValueError(f"options['scenario'] must be a {kind.__name__} or a dict, got {type(sc).__name__}")
-        self.scenario = sc
         sim = self.sim
-        try:
-            sim.set_model(self._model_for(sc))
-            # a slope the friction cannot hold raises ValueError (sampled slopes stay below it)
-            sim.reset(
-                swing=sc.swing,
-                elevation=sc.elevation,
-                telescope=sc.telescope,
-                rope=sc.rope,
-                payload=sc.payload,
-                drive="hydraulic",
-            )
-            sim.command_valves(sc.initial_voltages)
-        except Exception:
-            # a scenario refused half way leaves no half-reset episode behind: step() asks for a reset
-            self.scenario = None
-            raise
+        sim.set_model(self._model_for(sc))
+        # a slope the friction cannot hold raises ValueError (sampled slopes stay below it)
+        sim.reset(
+            swing=sc.swing,
+            elevation=sc.elevation,
+            telescope=sc.telescope,
+            rope=sc.rope,
+            payload=sc.payload,
+            drive="hydraulic",
+        )
+        sim.command_valves(sc.initial_voltages)
+        self.scenario = sc
         if any(v != 0.0 for v in sc.initial_voltages):
             # the crane is already moving when the agent takes over: run the start motion for
             # PREROLL s so spools, joint rates and sway show it (failures come later)
@@ -394,7 +390,8 @@ class CraneEnv(gym.Env):
         self._boom_down = False
         self._terminated = False
         self._success = False
-        self._sim_error = ""
+        # a failure in the start motion is said at once; the first step ends the episode
+        self._sim_error = _SIM_ERRORS.get(sim.status, f"status {sim.status}") if sim.status != 0 else ""
         self._prev_sway[:] = sim.measures[M_SWAY : M_SWAY + 2]
         self.task.begin_episode()
         obs = self._observe()
@@ -473,16 +470,18 @@ class CraneEnv(gym.Env):
         boom_down = bool(m[M_TIP_GROUND_FORCE] > 0.0 or m[M_HULL_GROUND_FORCE] > 0.0)
         overturned = bool(tilt > self.tilt_limit or boom_down)
         self._boom_down = boom_down
-        terms, success = self.task.evaluate(a, tilt, overturned, released_now)
         if self._sim_error:
-            # a numerical failure ends the episode as an overturn would (no policy gains from
-            # one); its terms are read at the last finite state, and none may carry a non-finite
-            # value into the reward
+            # a numerical failure is charged exactly as an overturn at the tilt limit (no alive
+            # reward, the tilt term at its bound, the overturn once, no success), so no policy
+            # gains from one; the other terms are read at the last finite state, and none may
+            # carry a non-finite value into the reward
+            terms, _ = self.task.evaluate(a, self.tilt_limit, True, released_now)
             terms = {k: (v if math.isfinite(v) else 0.0) for k, v in terms.items()}
-            terms["reward_overturn"] = -self.weights.overturn
             if "reward_success" in terms:
                 terms["reward_success"] = 0.0
             success = False
+        else:
+            terms, success = self.task.evaluate(a, tilt, overturned, released_now)
         reward = float(sum(terms.values()))
         terminated = bool(overturned or success or self._sim_error)
         self._overturned = overturned
@@ -526,6 +525,12 @@ class CraneEnv(gym.Env):
         info["time"] = sim.t
         info["scenario"] = sc
         self.task.info(info)
+        if self._sim_error:  # the measures of a failed state may not be finite: report none that is not
+            for k, v in info.items():
+                if isinstance(v, float) and not math.isfinite(v):
+                    info[k] = 0.0
+                elif isinstance(v, np.ndarray) and v.dtype.kind == "f" and not np.isfinite(v).all():
+                    info[k] = np.nan_to_num(v, nan=0.0, posinf=0.0, neginf=0.0)
         return info
 
     # ------------------------------------------------------------------ rendering

@@ -14,17 +14,18 @@ from crane_env.physics.model import N_SUPPORTS
 from crane_env.physics.model import PAPER_FRICTION as FRICTION_LEVELS  # the paper's levels: (mu_s, mu_c)
 
 
-def _number(owner: str, name: str, v) -> float:
-    """float(v) for a real number (not a bool, a string or None), else ValueError naming the field."""
+def check_number(label: str, v) -> float:
+    """float(v) for a real number (not a bool, a string or None), else ValueError naming
+    ``label`` (a field, ``ScenarioRanges.swing``, or an argument, ``control_period``)."""
     if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{owner}.{name} must be a number, got {v!r}")
+        raise ValueError(f"{label} must be a number, got {v!r}")
     return float(v)
 
 
 def _pair(owner: str, name: str, v, lo_bound=-math.inf, hi_bound=math.inf) -> tuple[float, float]:
     if isinstance(v, (str, bytes)) or not hasattr(v, "__len__") or len(v) != 2:
         raise ValueError(f"{owner}.{name} must be a finite (low, high) pair with low <= high, got {v!r}")
-    a = tuple(_number(owner, name, x) for x in v)
+    a = tuple(check_number(f"{owner}.{name}", x) for x in v)
     if not all(math.isfinite(x) for x in a) or a[0] > a[1]:
         raise ValueError(f"{owner}.{name} must be a finite (low, high) pair with low <= high, got {v!r}")
     if a[0] < lo_bound or a[1] > hi_bound:
@@ -84,9 +85,11 @@ class ScenarioRanges:
                 if v is not None:
                     object.__setattr__(self, f.name, _pair(o, f.name, v, 0.05, 1.5))
             elif f.name == "friction":
-                if isinstance(v, str) or not v or any(n not in FRICTION_LEVELS for n in v):
+                # an ordered sequence of names (a set's order would make the draws irreproducible)
+                names = tuple(v) if isinstance(v, (tuple, list, np.ndarray)) else ()
+                if not names or any(not isinstance(n, str) or n not in FRICTION_LEVELS for n in names):
                     raise ValueError(f"{o}.friction must name levels from {tuple(FRICTION_LEVELS)}, got {v!r}")
-                object.__setattr__(self, f.name, tuple(v))
+                object.__setattr__(self, f.name, names)
             elif f.name not in _SCALAR_RANGES:
                 bounds = {
                     "elevation_deg": (0.0, 90.0),
@@ -104,7 +107,7 @@ class ScenarioRanges:
                 }.get(f.name, (-math.inf, math.inf))
                 object.__setattr__(self, f.name, _pair(o, f.name, v, *bounds))
             else:
-                x = _number(o, f.name, v)
+                x = check_number(f"{o}.{f.name}", v)
                 if not math.isfinite(x) or x < 0 or (f.name.endswith("probability") and x > 1):
                     raise ValueError(f"{o}.{f.name} must be finite, >= 0 (and <= 1 for a probability), got {v!r}")
                 object.__setattr__(self, f.name, x)
@@ -190,12 +193,12 @@ class Scenario:
             if isinstance(pair, str) or not hasattr(pair, "__len__") or len(pair) != 2:
                 raise ValueError(f"Scenario.friction must hold {N_SUPPORTS} (mu_s, mu_c) pairs, got {fr!r}")
             for mu in pair:
-                _number("Scenario", "friction", mu)
+                check_number("Scenario.friction", mu)
         fs = self.failure_support
         if isinstance(fs, (bool, np.bool_)) or not isinstance(fs, (int, np.integer)) or not -1 <= fs < N_SUPPORTS:
             raise ValueError(f"Scenario.failure_support must be the integer -1 or 0..7, got {fs!r}")
         for name in ("payload", "swing", "elevation", "telescope", "rope", "slope", "downhill"):
-            if not math.isfinite(_number(type(self).__name__, name, getattr(self, name))):
+            if not math.isfinite(check_number(f"{type(self).__name__}.{name}", getattr(self, name))):
                 raise ValueError(f"{type(self).__name__}.{name} must be finite, got {getattr(self, name)!r}")
         if len(self.initial_voltages) != 4:
             raise ValueError(f"Scenario.initial_voltages must hold 4 voltages, got {self.initial_voltages!r}")
@@ -235,7 +238,7 @@ class RewardWeights:
 
     def __post_init__(self):
         for f in fields(self):
-            v = _number("RewardWeights", f.name, getattr(self, f.name))
+            v = check_number(f"RewardWeights.{f.name}", getattr(self, f.name))
             if not math.isfinite(v) or v < 0:
                 raise ValueError(f"RewardWeights.{f.name} must be finite and >= 0, got {getattr(self, f.name)!r}")
             object.__setattr__(self, f.name, v)

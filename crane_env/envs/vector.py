@@ -5,7 +5,7 @@ raises before any env moves), then runs one job per env on ``n_threads`` threads
 taking the next env as it finishes its last: the env's control period (one compiled call,
 :meth:`Simulator.control <crane_env.physics.Simulator.control>`, compiled ``nogil``), its
 observation, reward and info, and its reset where one is due (Python). The physics releases the
-GIL, so one thread's Python (a reset's statics above all: 7-15 ms against about 0.6 ms of
+GIL, so one thread's Python (a reset's statics above all: 7-17 ms against about 0.6 ms of
 physics a step) runs beside the other threads' physics, with no pickling and no inter-process
 traffic. With no more envs than threads (nothing to overlap the Python with) the threads run
 the physics only and the calling thread the rest, which hands the GIL over less often. Each
@@ -58,10 +58,14 @@ def _positive_int(name: str, v) -> int:
 
 
 def _check_actions(actions, n: int, space) -> np.ndarray:
-    """The batch of actions as an array of shape (n,) + the single action's, else ValueError."""
+    """The batch of actions as an array of shape (n,) + the single action's, all finite, else
+    ValueError (before any env moves: a bad row found by its env's step would come after the
+    rows before it had set their valves or dropped a load)."""
     a = np.asarray(actions)
     if a.shape != (n,) + space.shape:
         raise ValueError(f"actions must have shape {(n,) + space.shape} ({n} rows, one per env), got {a.shape}")
+    if a.dtype.kind not in "biuf" or not np.isfinite(a).all():
+        raise ValueError(f"actions must be finite numbers, got {actions!r}")
     return a
 
 
@@ -218,6 +222,9 @@ class CraneVectorEnv(VectorEnv):
         # the sub-envs' render mode: rgb_array frames come back as a tuple, one per env (as
         # Gymnasium's own vector envs return them); "human" is the single env's viewer only
         self.render_mode = first.render_mode if first.render_mode == "rgb_array" else None
+        # this env's own copy (wrappers append to render_modes), with the sub-envs' frame rate
+        fps = first.metadata["render_fps"]
+        self.metadata = {**type(self).metadata, "render_modes": ["rgb_array"], "render_fps": fps}
         self._obs = np.zeros((self.num_envs,) + first.observation_space.shape, np.float32)
         self._rewards = np.zeros(self.num_envs)
         self._term = np.zeros(self.num_envs, dtype=bool)

@@ -307,7 +307,7 @@ class Simulator:
         (0 ok; 1 non-finite state; 2 singular iteration matrix; 3 energy created: the call's
         energy balance, :attr:`energy_balance`, shows energy no drive put in): after a failure
         the state is finite and further calls do nothing (after 1: the state the call started
-        from; after 2: the last step's; after 3: where the call ended), and so are the outputs
+        from; after 2: the last finite (sub)step's; after 3: where the call ended), and so are the outputs
         and measures read from it.
         """
         if not math.isfinite(duration) or duration < 0:
