@@ -153,3 +153,28 @@ def test_compare_episodes_pairs_the_seeds_both_files_hold(tmp_path, capsys, benc
     assert m.main([str(a), str(b)]) == 2  # b holds two policies: name one
     assert m.main([f"{a},{a}", f"{b}:g"]) == 2  # pooled files must not share seeds
     assert "share seeds" in capsys.readouterr().err
+
+
+def test_profile_physics_writes_a_perf_map_that_names_the_compiled_physics(tmp_path):
+    """benchmarks/profile_physics.py --map-only: the perf map of numba's compiled functions
+    names the physics step at an address (perf itself is not needed for this part)."""
+    r = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "profile_physics.py"), "--map-only", "--seconds", "1"],
+        cwd=ROOT,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    m = re.search(r"perf map: (\S+) \((\d+) symbols\)", r.stdout)
+    assert m and int(m.group(2)) > 50, r.stdout
+    path = Path(m.group(1))
+    try:
+        rows = [line.split(" ", 2) for line in path.read_text().splitlines()]
+    finally:
+        path.unlink(missing_ok=True)
+    names = {name for _, _, name in rows}
+    assert {"crane_env.physics.integrator.step", "crane_env.physics.contacts.contact_forces"} <= names
+    assert all(int(a, 16) > 0 and 0 < int(n, 16) <= 1 << 16 for a, n, _ in rows)
+    assert re.search(r"env steps: [1-9]\d* in 1 s", r.stdout)
