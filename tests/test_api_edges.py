@@ -122,6 +122,15 @@ def test_reset_options_are_checked_and_a_refused_scenario_leaves_no_half_reset_e
         dataclasses.replace(sc, failure_support=1.5)
     with pytest.raises(ValueError, match="friction"):
         dataclasses.replace(sc, friction=((0.5,),) * 8)
+    with pytest.raises(ValueError, match="initial_voltages"):
+        dataclasses.replace(sc, initial_voltages=5.0)
+    with pytest.raises(ValueError, match="failure_depth"):
+        dataclasses.replace(sc, failure_depth="deep")
+    lift = gym.make("CraneLift-v1").unwrapped
+    _, info = lift.reset(seed=0)
+    for bad in (1.0, ("a", "b", "c"), (0.0, 0.0)):
+        with pytest.raises(ValueError, match="LiftScenario.target"):
+            dataclasses.replace(info["scenario"], target=bad)
     # a scenario refused by the simulator's reset (a rope out of range) after the model was set:
     # the env asks for a reset instead of running the old episode on the new model
     env.reset(seed=0)

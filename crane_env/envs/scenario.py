@@ -200,8 +200,13 @@ class Scenario:
         for name in ("payload", "swing", "elevation", "telescope", "rope", "slope", "downhill"):
             if not math.isfinite(check_number(f"{type(self).__name__}.{name}", getattr(self, name))):
                 raise ValueError(f"{type(self).__name__}.{name} must be finite, got {getattr(self, name)!r}")
-        if len(self.initial_voltages) != 4:
-            raise ValueError(f"Scenario.initial_voltages must hold 4 voltages, got {self.initial_voltages!r}")
+        for name in ("failure_time", "failure_depth", "failure_scale", "failure_shape"):
+            check_number(f"Scenario.{name}", getattr(self, name))  # their ranges: the model's check
+        u = self.initial_voltages
+        if isinstance(u, str) or not hasattr(u, "__len__") or len(u) != 4:
+            raise ValueError(f"Scenario.initial_voltages must hold 4 voltages, got {u!r}")
+        for v in u:
+            check_number("Scenario.initial_voltages", v)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -217,8 +222,11 @@ class LiftScenario(Scenario):
 
     def __post_init__(self):
         super().__post_init__()
-        if len(self.target) != 3 or not all(math.isfinite(v) for v in self.target):
-            raise ValueError(f"LiftScenario.target must be 3 finite coordinates (m), got {self.target!r}")
+        t = self.target
+        if isinstance(t, str) or not hasattr(t, "__len__") or len(t) != 3:
+            raise ValueError(f"LiftScenario.target must be 3 finite coordinates (m), got {t!r}")
+        if not all(math.isfinite(check_number("LiftScenario.target", v)) for v in t):
+            raise ValueError(f"LiftScenario.target must be 3 finite coordinates (m), got {t!r}")
 
 
 @dataclass(frozen=True)
