@@ -30,17 +30,15 @@ def _env() -> dict[str, str]:
     return env
 
 
+def _run(cmd: list[str], timeout: float) -> subprocess.CompletedProcess:
+    """``cmd`` from the repository root with the package on the path, its output captured."""
+    return subprocess.run(cmd, cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=timeout)
+
+
 @pytest.mark.slow
 def test_demo_writes_png_and_csv(tmp_path):
     out = tmp_path / "demo"
-    r = subprocess.run(
-        [sys.executable, "-m", "crane_env.demo", "--out", str(out), "--duration", "5"],
-        cwd=ROOT,
-        env=_env(),
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    r = _run([sys.executable, "-m", "crane_env.demo", "--out", str(out), "--duration", "5"], timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
     png, csv_path = out / "tipover.png", out / "tipover.csv"
     assert png.is_file() and png.stat().st_size > 0
@@ -58,14 +56,7 @@ def test_demo_writes_png_and_csv(tmp_path):
 
 @pytest.mark.slow
 def test_demo_help():
-    r = subprocess.run(
-        [sys.executable, "-m", "crane_env.demo", "--help"],
-        cwd=ROOT,
-        env=_env(),
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    r = _run([sys.executable, "-m", "crane_env.demo", "--help"], timeout=60)
     assert r.returncode == 0
     assert "--no-drop" in r.stdout and "--duration" in r.stdout and "--out" in r.stdout
 
@@ -73,14 +64,7 @@ def test_demo_help():
 @pytest.mark.slow
 def test_bench_quick_output_format(tmp_path):
     js = tmp_path / "bench.json"
-    r = subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / "bench_sim.py"), "--quick", "--json", str(js)],
-        cwd=ROOT,
-        env=_env(),
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    r = _run([sys.executable, str(ROOT / "benchmarks" / "bench_sim.py"), "--quick", "--json", str(js)], timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     lines = r.stdout.splitlines()
     number = r"[0-9]+(\.[0-9]+)?"
@@ -158,14 +142,8 @@ def test_compare_episodes_pairs_the_seeds_both_files_hold(tmp_path, capsys, benc
 def test_profile_physics_writes_a_perf_map_that_names_the_compiled_physics(tmp_path):
     """benchmarks/profile_physics.py --map-only: the perf map of numba's compiled functions
     names the physics step at an address (perf itself is not needed for this part)."""
-    r = subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / "profile_physics.py"), "--map-only", "--seconds", "1"],
-        cwd=ROOT,
-        env=_env(),
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    script = str(ROOT / "benchmarks" / "profile_physics.py")
+    r = _run([sys.executable, script, "--map-only", "--seconds", "1"], timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     m = re.search(r"perf map: (\S+) \((\d+) symbols\)", r.stdout)
     assert m and int(m.group(2)) > 50, r.stdout
