@@ -16,6 +16,8 @@ ENV_SPECS = {
 }
 ENV_IDS = tuple(ENV_SPECS)
 ENTRY_POINT = "crane_env.envs.crane:CraneEnv"
+#: ``gym.make_vec``'s default for every id: the batched env (crane_env.envs.vector)
+VECTOR_ENTRY_POINT = "crane_env.envs.vector:vector_entry_point"
 
 
 def register_envs() -> None:
@@ -26,5 +28,9 @@ def register_envs() -> None:
     for env_id, (task, steps, version) in ENV_SPECS.items():
         if env_id not in gym.registry:
             gym.register(
-                id=env_id, entry_point=ENTRY_POINT, kwargs={"task": task, "version": version}, max_episode_steps=steps
+                id=env_id,
+                entry_point=ENTRY_POINT,
+                vector_entry_point=VECTOR_ENTRY_POINT,
+                kwargs={"task": task, "version": version},
+                max_episode_steps=steps,
             )

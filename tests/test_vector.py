@@ -76,6 +76,33 @@ def test_autoreset_is_next_step_and_infos_are_batched():
     venv.close()
 
 
+def test_gym_make_vec_builds_the_batched_env_and_it_matches_sync_vector_env():
+    """Every id's ``vector_entry_point``: ``gym.make_vec`` with no mode gives the batched env, with
+    the caller's kwargs, the id's time limit and ``n_threads``; its steps (autoresets included)
+    are SyncVectorEnv's over the same id and kwargs bit for bit."""
+    kw = {"difficulty": "hard", "max_episode_steps": 6}
+    bat = gym.make_vec("CraneLift-v1", num_envs=3, n_threads=2, **kw)
+    assert isinstance(bat, CraneVectorEnv) and bat.n_threads == 2
+    assert bat.spec.id == "CraneLift-v1" and bat.spec.kwargs["vectorization_mode"] == "vector_entry_point"
+    assert all(e.difficulty == "hard" and e.version == 1 and e.task_name == "lift" for e in bat.envs)
+    sync = gym.make_vec("CraneLift-v1", num_envs=3, vectorization_mode="sync", **kw)
+    assert isinstance(sync, gym.vector.SyncVectorEnv)
+    assert gym.make_vec("CraneRecover-v1", num_envs=2).envs[0].task_name == "recover"
+    acts = np.random.default_rng(3).uniform(-1, 1, (14, 3, 4)).astype(np.float32)
+    runs = []
+    for v in (bat, sync):
+        obs, _ = v.reset(seed=4)
+        traj = [obs]
+        for a in acts:
+            obs, r, term, trunc, _ = v.step(a)
+            traj += [obs, r, term, trunc]
+        runs.append(traj)
+        v.close()
+    assert any(t.any() for t in runs[1][4::4])  # the time limit cut episodes: autoresets ran
+    for k, (a, b) in enumerate(zip(*runs, strict=True)):
+        np.testing.assert_array_equal(a, b, err_msg=f"item {k}")
+
+
 def test_bad_arguments_are_clear_errors():
     with pytest.raises(ValueError, match="env_id"):
         CraneVectorEnv("Hopper-v5")

@@ -20,8 +20,11 @@ Two faces over one core:
 - :class:`CraneSB3VecEnv`, a stable-baselines3 ``VecEnv`` (reset at once on done, the last
   observation in ``info["terminal_observation"]``, ``info["TimeLimit.truncated"]``).
 
->>> from crane_env.envs.vector import CraneVectorEnv
->>> envs = CraneVectorEnv("CraneRecover-v0", num_envs=4, n_threads=2)
+Every crane id registers :func:`vector_entry_point`, so ``gym.make_vec(id, num_envs)`` builds
+:class:`CraneVectorEnv` (``vectorization_mode="sync"`` gives Gymnasium's SyncVectorEnv).
+
+>>> import gymnasium as gym
+>>> envs = gym.make_vec("CraneRecover-v0", num_envs=4, n_threads=2)
 >>> obs, infos = envs.reset(seed=0)
 >>> obs, rewards, terminated, truncated, infos = envs.step(envs.action_space.sample())
 """
@@ -443,4 +446,18 @@ def make_vec(env_id: str, num_envs: int, n_threads: int | None = None, **env_kwa
     return CraneVectorEnv(env_id, num_envs, n_threads, env_kwargs)
 
 
-__all__ = ["CraneVectorEnv", "CraneSB3VecEnv", "make_vec", "default_threads"]
+def vector_entry_point(
+    num_envs: int = 1, *, task: str, version: int, n_threads: int | None = None, **env_kwargs
+) -> CraneVectorEnv:
+    """Every crane id's ``vector_entry_point``: ``gym.make_vec(id, num_envs, **kwargs)`` builds
+    the batched env (Gymnasium 1.x's default where an id has one, as its CartPole does;
+    ``vectorization_mode="sync"`` or ``"async"`` still give Gymnasium's own). Gymnasium passes the
+    registration's ``task`` and ``version`` (which name the id), its ``max_episode_steps`` and the
+    caller's kwargs; ``n_threads`` among them sets the threads, the rest go to every env."""
+    ids = [i for i, (t, _steps, v) in ENV_SPECS.items() if t == task and v == version]
+    if not ids:
+        raise ValueError(f"no crane id has task {task!r} and version {version!r}")
+    return CraneVectorEnv(ids[0], num_envs, n_threads, env_kwargs)
+
+
+__all__ = ["CraneVectorEnv", "CraneSB3VecEnv", "make_vec", "vector_entry_point", "default_threads"]
