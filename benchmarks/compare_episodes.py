@@ -13,8 +13,11 @@ Run from the repository root, on ``episodes.csv`` files that ``evaluate.py --out
 
 ``:POLICY`` picks a policy's rows (the ``policy`` column) where a file holds several; without it
 the file must hold one policy. Several files joined by ``,`` pool their seeds (two test sets).
-Only the seeds both sides hold are compared. Prints one figure a
-line as ``name: value``.
+Only the seeds both sides hold are compared. ``--where ground_failed`` counts only the episodes
+where that column is true as well (the overturns after a ground failure). It also prints each
+side's rate with its 95 % Wilson interval (``evaluate.py``'s) and the goal's arithmetic: the
+most a side may have, on as many scenarios, for its interval to lie wholly below the other's.
+Prints one figure a line as ``name: value``.
 """
 
 from __future__ import annotations
@@ -23,6 +26,8 @@ import argparse
 import csv
 import math
 import sys
+
+from agents.evaluation import wilson
 
 
 def load(specs: str) -> tuple[str, dict[int, dict]]:
@@ -73,13 +78,33 @@ def _flag(row: dict, column: str) -> bool:
     return str(row[column]).strip().lower() in ("true", "1")
 
 
-def compare(a: dict[int, dict], b: dict[int, dict], column: str = "overturned") -> dict[str, float]:
-    """The paired counts of ``column`` (a boolean outcome) over the seeds both hold."""
+def most_below(k: int, n: int) -> int:
+    """The most events of n whose 95 % Wilson interval lies wholly below that of k of n (its
+    upper bound under the other's lower bound); -1 when even 0 of n does not."""
+    if not 0 <= k <= n:
+        raise ValueError(f"k must be within 0..n, got {k} of {n}")
+    low = wilson(k, n)[0]
+    best = -1
+    for j in range(k + 1):
+        if wilson(j, n)[1] < low:
+            best = j
+    return best
+
+
+def compare(
+    a: dict[int, dict], b: dict[int, dict], column: str = "overturned", where: str | None = None
+) -> dict[str, float]:
+    """The paired counts of ``column`` (a boolean outcome) over the seeds both hold; with
+    ``where`` (another boolean column) an episode counts only where both are true."""
     seeds = sorted(set(a) & set(b))
     if not seeds:
         raise ValueError("the two files share no seed")
-    fa = [_flag(a[s], column) for s in seeds]
-    fb = [_flag(b[s], column) for s in seeds]
+
+    def flag(row: dict) -> bool:
+        return _flag(row, column) and (where is None or _flag(row, where))
+
+    fa = [flag(a[s]) for s in seeds]
+    fb = [flag(b[s]) for s in seeds]
     only_a = sum(x and not y for x, y in zip(fa, fb, strict=True))
     only_b = sum(y and not x for x, y in zip(fa, fb, strict=True))
     return {
@@ -98,17 +123,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("a", help="FILE[:POLICY], an episodes.csv of evaluate.py")
     p.add_argument("b", help="FILE[:POLICY]")
     p.add_argument("--column", default="overturned", help="the boolean outcome compared (overturned, success, ...)")
+    p.add_argument("--where", default=None, help="count an episode only where this boolean column is true too")
     args = p.parse_args(argv)
     try:
         (na, a), (nb, b) = load(args.a), load(args.b)
-        r = compare(a, b, args.column)
+        r = compare(a, b, args.column, args.where)
     except (OSError, KeyError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    c = args.column
-    print(f"scenarios: {r['scenarios']}")
-    print(f"{c} ({na}): {r['a']}")
-    print(f"{c} ({nb}): {r['b']}")
+    c = args.column if args.where is None else f"{args.column} with {args.where}"
+    n = r["scenarios"]
+    print(f"scenarios: {n}")
+    for name, k in ((na, r["a"]), (nb, r["b"])):
+        lo, hi = wilson(k, n)
+        print(f"{c} ({name}): {k}")
+        print(f"{c} ({name}), % and 95 % Wilson interval: {100 * k / n:.3g} [{100 * lo:.3g}, {100 * hi:.3g}]")
+    print(f"most {c} of {n} for {na}'s interval to lie below {nb}'s: {most_below(r['b'], n)}")
+    print(f"most {c} of {n} for {nb}'s interval to lie below {na}'s: {most_below(r['a'], n)}")
     print(f"{c} in both: {r['both']}")
     print(f"{c} in {na} only: {r['only a']}")
     print(f"{c} in {nb} only: {r['only b']}")

@@ -231,3 +231,24 @@ def test_the_cases_read_the_crane_from_the_model():
     sups = tuple(s.__class__(**{**s.__dict__, "label": s.label + "1"}) for s in m.supports)
     with pytest.raises(ValueError, match="one-character"):
         _labels(Simulator(m.replace(supports=sups)))
+
+
+def test_the_scan_cli_sets_a_cases_fields_and_refuses_ones_it_lacks(capsys):
+    """``python -m crane_env.cases.scan case N --set FIELD=V,...`` (the calibration scans of
+    docs/case-studies.md): each value runs the case with that field, the default value
+    reproduces the case's own outcomes, and a field or value the scenario lacks is refused."""
+    from crane_env.cases import scan
+
+    rows = list(scan.case_rows(2, scan.parse_sets(2, ["lower_volts=4,7"])))
+    ref = outcomes(2, run_all(2))  # lower_volts 4 V is the calibration
+    assert [r["lower_volts"] for r in rows] == [4.0, 7.0]
+    assert rows[0]["A.peak_tilt_deg"] == ref["A.peak_tilt_deg"] and rows[0]["B.peak_tilt_deg"] == ref["B.peak_tilt_deg"]
+    assert rows[1]["A.peak_tilt_deg"] > rows[0]["A.peak_tilt_deg"] + 0.5  # a faster lowering raises the peak
+    assert set(rows[0]) == {"lower_volts", "A.overturned", "A.peak_tilt_deg", "B.overturned", "B.peak_tilt_deg"}
+    assert scan.parse_sets(3, ["direction=-1", "rope=5.8,6"]) == [("direction", [-1]), ("rope", [5.8, 6.0])]
+    for bad, word in ((["nope=1"], "nope"), (["rope"], "FIELD=V"), (["rope=x"], "rope")):
+        with pytest.raises(ValueError, match=word):
+            scan.parse_sets(3, bad)
+    with pytest.raises(SystemExit):
+        scan.main(["case", "3", "--set", "nope=1"])
+    assert "SlewCase has no field 'nope'" in capsys.readouterr().err

@@ -139,6 +139,39 @@ def test_compare_episodes_pairs_the_seeds_both_files_hold(tmp_path, capsys, benc
     assert "share seeds" in capsys.readouterr().err
 
 
+def test_the_goals_interval_arithmetic_and_the_where_filter(tmp_path, capsys, benchmark_script):
+    """most_below: the most events whose Wilson interval lies wholly below another's (issue 14's
+    non-overlapping intervals), checked against the intervals themselves; --where counts only
+    the episodes where a second column is true too."""
+    from agents.evaluation import wilson
+
+    m = benchmark_script("compare_episodes")
+    for k, n in ((20, 2000), (17, 2000), (26, 2000), (40, 200), (5, 200), (0, 50)):
+        j = m.most_below(k, n)
+        low = wilson(k, n)[0]
+        if j >= 0:
+            assert wilson(j, n)[1] < low
+        assert wilson(j + 1, n)[1] >= low  # one more overlaps (or j + 1 = 0 already does)
+    assert (m.most_below(20, 2000), m.most_below(17, 2000), m.most_below(5, 200)) == (5, 4, -1)
+    with pytest.raises(ValueError):
+        m.most_below(3, 2)
+    head = "policy,seed,overturned,ground_failed\n"
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    # a overturns seeds 0-3, of which 2 and 3 after a failure; b overturns 2 and 5, both after one
+    a.write_text(head + "".join(f"x,{s},{s < 4},{s in (2, 3, 5)}\n" for s in range(8)))
+    b.write_text(head + "".join(f"y,{s},{s in (2, 5)},{s in (2, 3, 5)}\n" for s in range(8)))
+    assert m.main([str(a), str(b), "--where", "ground_failed"]) == 0
+    out = capsys.readouterr().out
+    assert "overturned with ground_failed (x): 2" in out and "overturned with ground_failed (y): 2" in out
+    assert "overturned with ground_failed in x only: 1" in out and "overturned with ground_failed in y only: 1" in out
+    assert "overturned (x), % and 95 % Wilson interval" not in out
+    assert m.main([str(a), str(b)]) == 0
+    out = capsys.readouterr().out
+    lo, hi = wilson(4, 8)
+    assert f"overturned (x), % and 95 % Wilson interval: 50 [{100 * lo:.3g}, {100 * hi:.3g}]" in out
+    assert m.main([str(a), str(b), "--where", "nope"]) == 2
+
+
 def test_profile_physics_writes_a_perf_map_that_names_the_compiled_physics(tmp_path):
     """benchmarks/profile_physics.py --map-only: the perf map of numba's compiled functions
     names the physics step at an address (perf itself is not needed for this part)."""

@@ -7,8 +7,16 @@
     turn and puts them back), ``--volts`` case 4's swing lever instead of the calibrated one;
 ``python -m crane_env.cases.scan elevation [--deg D ...]``
     case 3's rocking about a-c and c-d at 27 and 18 deg/s against the boom elevation.
+``python -m crane_env.cases.scan case N --set FIELD=V[,V ...] [--clearance M] [--half-track M] [--keys K ...]``
+    case N (1-4) with fields of its scenario (``GroundFailureCase``, ``BoomLoweringCase``,
+    ``SlewCase``, ``WheelFrictionCase``) set to each value in turn (every combination of the
+    ``--set`` lists), on the reference crane or the given wheel geometry; it prints the fields
+    and the outcomes named by ``--keys`` (shell patterns over ``outcomes``' keys, default the
+    case's peaks and overturns), e.g. ``case 2 --set lower_volts=4,5,6,7 --clearance 0.03``.
 
-Each line is printed as it is measured. Sequential on purpose: a case-2 pair takes some 20 s.
+Each line is printed as it is measured. Sequential on purpose: a case takes about 1 s warm (a
+case-2 pair: ``time python -m crane_env.cases.scan geometry --cases 2 --clearance 0.03``, 2.4 s
+with the import, 2026-12-24).
 """
 
 from __future__ import annotations
@@ -16,10 +24,20 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import fnmatch
+import itertools
 import sys
 
 from crane_env.cases import scenarios
-from crane_env.cases.scenarios import FRICTIONS, SlewCase, WheelFrictionCase, outcomes, run_all
+from crane_env.cases.scenarios import (
+    FRICTIONS,
+    BoomLoweringCase,
+    GroundFailureCase,
+    SlewCase,
+    WheelFrictionCase,
+    outcomes,
+    run_all,
+)
 from crane_env.physics import model as _model
 
 
@@ -78,6 +96,49 @@ def elevation_row(elevation_deg: float, sc: SlewCase | None = None) -> dict:
     return row
 
 
+#: each case's scenario and the outcomes ``case`` prints by default
+CASES = {
+    1: (GroundFailureCase, ["*.overturned", "*.peak_tilt_deg", "B.drop_time_s"]),
+    2: (BoomLoweringCase, ["*.overturned", "*.peak_tilt_deg"]),
+    3: (SlewCase, ["*.mean_speed_deg_s", "*.rock_ac_deg", "*.rock_cd_deg", "*.overturned"]),
+    4: (WheelFrictionCase, ["*.yaw_skid_deg", "*.peak_tilt_deg", "*.overturned"]),
+}
+
+
+def parse_sets(n: int, sets: list[str]) -> list[tuple[str, list]]:
+    """``FIELD=V[,V ...]`` of case n's scenario into (field, values of the field's type); a
+    field the scenario lacks or a value that is not of its type is a ValueError naming it."""
+    kind = CASES[n][0]
+    types = {f.name: f.type for f in dataclasses.fields(kind)}
+    out = []
+    for item in sets:
+        name, eq, values = item.partition("=")
+        if not eq or not values:
+            raise ValueError(f"--set takes FIELD=V[,V ...], got {item!r}")
+        if name not in types:
+            raise ValueError(f"{kind.__name__} has no field {name!r} (it has {', '.join(types)})")
+        t = str(types[name])
+        conv = int if t.startswith("int") else str if t.startswith("str") else float
+        try:
+            out.append((name, [conv(v) for v in values.split(",")]))
+        except ValueError:
+            raise ValueError(f"{name} takes {conv.__name__} values, got {values!r}") from None
+    return out
+
+
+def case_rows(n: int, sets: list[tuple[str, list]], keys=None, clearance=None, half_track=None):
+    """One row per combination of the ``sets`` values: the fields, then the outcomes of case n
+    whose keys match ``keys`` (shell patterns; default ``CASES[n][1]``), in ``outcomes``' order."""
+    kind, default = CASES[n]
+    pats = keys or default
+    names = [name for name, _ in sets]
+    for values in itertools.product(*(v for _, v in sets)):
+        fields = dict(zip(names, values, strict=True))
+        with wheel_geometry(clearance, half_track):
+            o = outcomes(n, run_all(n, kind(**fields)))
+        yield {**fields, **{k: v for k, v in o.items() if any(fnmatch.fnmatchcase(k, p) for p in pats)}}
+
+
 def _fmt(row: dict) -> str:
     out = []
     for k, v in row.items():
@@ -95,8 +156,21 @@ def main(argv=None) -> int:
     g.add_argument("--volts", type=float, nargs="+", default=None, help="case 4's swing lever, V (default: calibrated)")
     e = sub.add_parser("elevation", help="case 3's rocking vs the boom elevation")
     e.add_argument("--deg", type=float, nargs="+", default=[68.0, 68.5, 68.8, 69.0, 69.2, 69.5, 70.0, 70.5])
+    c = sub.add_parser("case", help="one case with fields of its scenario set to each of the values")
+    c.add_argument("n", type=int, choices=sorted(CASES))
+    c.add_argument("--set", action="append", default=[], metavar="FIELD=V[,V ...]", help="a field and its values")
+    c.add_argument("--keys", nargs="+", default=None, help="outcomes to print (shell patterns)")
+    c.add_argument("--clearance", type=float, default=None, help="m (default: the reference crane's)")
+    c.add_argument("--half-track", type=float, default=None, help="m (default: the reference crane's)")
     a = p.parse_args(argv)
-    if a.what == "geometry":
+    if a.what == "case":
+        try:
+            sets = parse_sets(a.n, a.set)
+        except ValueError as e:
+            p.error(str(e))
+        for row in case_rows(a.n, sets, a.keys, a.clearance, a.half_track):
+            print(_fmt(row), flush=True)
+    elif a.what == "geometry":
         levers = a.volts if a.volts is not None and 4 in a.cases else [None]
         for w in a.half_track:
             for c in a.clearance:
