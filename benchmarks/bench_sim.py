@@ -13,9 +13,10 @@ thread, after compilation, best of a few repeats, at the model's default step ``
 - ``settled``: the demo's pose (5 t at 12 m radius over outrigger a) standing still on rigid
   ground, the ideal drive holding it; 20 s;
 - ``tip-over``: the same pose, the ground under a fails at 0.5 s and the crane overturns
-  (falls in about 3 s, then lies on its side); 6 s;
+  (60 deg of tilt 3.1 s after the failure, then it lies on its side: the script's
+  ``tip-over: from the failure`` line); 6 s;
 - ``swing``: 1 t at 8 m radius, a full turn at 27 deg/s with the ideal drive (the paper's
-  case-study-3 rate; the base rocks about 1 degree); 13.3 s.
+  case-study-3 rate; the base rocks by 1.3 deg: ``swing: peak tilt``); 13.3 s.
 - ``full, lift``: the full model (mechanics + hydraulics, valves driven by voltage): 3 t
   hoisted, slewed, luffed and lowered (15 s of valve schedule);
 - ``full, tip-over``: the tip-over above with the hydraulic drive holding the joints.
@@ -115,6 +116,23 @@ def rtf(sim, setup, duration: float, repeats: int) -> tuple[float, dict]:
         best = min(best, wall)
         info = dict(final_tilt_deg=math.degrees(sim.tilt), settled=bool(sim.settled))
     return duration / best, info
+
+
+def motion_facts(sim, tipover: float, swing: float) -> dict[str, float]:
+    """What the runs do (untimed, in 0.1 s calls): the seconds from the failure at 0.5 s to 60
+    deg of tilt in the mechanical tip-over, and the swing's peak tilt (deg)."""
+    setup_tipover(sim)
+    fall = math.nan
+    while sim.t < tipover - 1e-9 and math.isnan(fall):
+        sim.advance(0.1)
+        if sim.tilt > math.radians(60.0):
+            fall = sim.t - 0.5
+    setup_swing(sim)
+    peak = 0.0
+    while sim.t < swing - 1e-9:
+        sim.advance(0.1)
+        peak = max(peak, sim.tilt)
+    return {"fall": fall, "peak": math.degrees(peak)}
 
 
 def rtf_schedule(sim, setup, schedule, repeats: int) -> float:
@@ -439,6 +457,10 @@ def main(argv: list[str] | None = None) -> int:
         emit("tip-over final tilt (deg)", info["final_tilt_deg"])
     r, _ = rtf(sim, setup_swing, dur["swing"], repeats)
     emit("real-time factor (mechanical, swing)", r)
+    if not quick:
+        facts = motion_facts(sim, dur["tipover"], dur["swing"])
+        emit("tip-over: from the failure to 60 deg of tilt (s)", facts["fall"], "{:.2f}")
+        emit("swing: peak tilt (deg)", facts["peak"], "{:.2f}")
     sched = [(u, t / 5 if quick else t) for u, t in LIFT_SCHEDULE]
     emit("real-time factor (full, lift)", rtf_schedule(sim, setup_full_lift, sched, repeats))
     r, _ = rtf(sim, setup_full_tipover, dur["tipover"], repeats)

@@ -61,6 +61,19 @@ def test_demo_help():
     assert "--no-drop" in r.stdout and "--duration" in r.stdout and "--out" in r.stdout
 
 
+def test_bench_sims_runs_do_what_its_docstring_says(benchmark_script):
+    """bench_sim's tip-over overturns (60 deg about 3 s after the failure) and its swing rocks the
+    base by about a degree, not more: the figures its docstring gives for the runs it times."""
+    from crane_env.physics import Simulator
+
+    b = benchmark_script("bench_sim")
+    pose, swing_pose = b._poses()
+    b.POSE.update(pose)
+    b.SWING_POSE.update(swing_pose)
+    facts = b.motion_facts(Simulator(), 6.0, 13.3)
+    assert 2.5 < facts["fall"] < 3.5 and 0.8 < facts["peak"] < 2.0, facts
+
+
 @pytest.mark.slow
 def test_bench_quick_output_format(tmp_path):
     js = tmp_path / "bench.json"
