@@ -10,8 +10,11 @@ as they end. The same sequence is then replayed on the bare :class:`crane_env.ph
 of the env: each episode restored to its start state, the same valve voltages set with
 ``command_valves`` and ``advance(control_period)`` called. Both runs simulate the same seconds
 along the same trajectories, so ``env layer overhead`` (env time / simulator time - 1) is what
-the env adds: observation, reward terms, info, checks. Resets are timed separately. One figure a
-line as ``name: value``; single thread, pinned to one core where the OS allows it.
+the env adds: observation, reward terms, info, checks. Resets are timed separately, and
+``--reset-breakdown`` splits them (``reset_breakdown``): the time spent in the static payload
+limits of the draw, the settles (``Simulator.reset``), the packing of the scenario's model, the
+start motion and the rest (the sampler's and the env's Python), each exclusive of the others.
+One figure a line as ``name: value``; single thread, pinned to one core where the OS allows it.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import os
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
+import functools  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -93,6 +97,68 @@ def measure(env_id: str, n_steps: int, seed: int = 0) -> dict[str, float]:
     }
 
 
+#: the simulator methods a reset's time is split into, by the name they are reported under
+RESET_PARTS = {
+    "static_payload_limit": "static payload limits",
+    "reset": "settles (Simulator.reset)",
+    "set_model": "model packing (Simulator.set_model)",
+    "advance": "start motion (Simulator.advance)",
+}
+
+
+def reset_breakdown(env_id: str, n_resets: int, seed: int = 0) -> dict[str, float]:
+    """Mean ms per env reset spent in each of ``RESET_PARTS`` (exclusive: what a static limit
+    calls, its unsettled resets included, counts as the limit's), the rest, and the calls per
+    reset of each."""
+    import gymnasium as gym
+
+    import crane_env  # noqa: F401
+
+    env = gym.make(env_id).unwrapped
+    env.reset(seed=seed)  # compile / warm
+    sim = env.sim
+    own = dict.fromkeys(RESET_PARTS, 0.0)
+    calls = dict.fromkeys(RESET_PARTS, 0)
+    stack: list[float] = []  # the time of nested timed calls, per open call
+    in_limit = [False]
+
+    def timed(name, fn):
+        @functools.wraps(fn)
+        def wrapper(*args, **kwargs):
+            if in_limit[0]:  # inside a static limit: the limit's own time
+                return fn(*args, **kwargs)
+            in_limit[0] = name == "static_payload_limit"
+            stack.append(0.0)
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                dt = time.perf_counter() - t0
+                in_limit[0] = False
+                inner = stack.pop()
+                own[name] += dt - inner
+                calls[name] += 1
+                if stack:
+                    stack[-1] += dt
+
+        return wrapper
+
+    for name in RESET_PARTS:  # instance attributes shadow the methods, for the sampler's calls too
+        setattr(sim, name, timed(name, getattr(sim, name)))
+    total = 0.0
+    for k in range(n_resets):
+        t0 = time.perf_counter()
+        env.reset(seed=seed + 1 + k)
+        total += time.perf_counter() - t0
+    out = {"reset: total (ms)": 1e3 * total / n_resets}
+    for name, label in RESET_PARTS.items():
+        out[f"reset: {label} (ms)"] = 1e3 * own[name] / n_resets
+    out["reset: the rest, the sampler's and the env's Python (ms)"] = 1e3 * (total - sum(own.values())) / n_resets
+    for name, label in RESET_PARTS.items():
+        out[f"reset: {label}, calls per reset"] = calls[name] / n_resets
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="few steps (smoke test)")
@@ -103,6 +169,7 @@ def main(argv=None) -> int:
         default=",".join(BENCH_IDS),
         help="comma-separated env ids (default: the current task versions; CraneLift-v0 compares with older trees)",
     )
+    ap.add_argument("--reset-breakdown", type=int, default=0, metavar="N", help="also split N resets per id")
     args = ap.parse_args(argv)
     if hasattr(os, "sched_setaffinity"):
         try:
@@ -112,10 +179,20 @@ def main(argv=None) -> int:
     n = args.steps or (200 if args.quick else 5000)
     figures = {}
     for env_id in args.ids.split(","):
-        for name, v in measure(env_id, n).items():
+        parts = measure(env_id, n)
+        if args.reset_breakdown > 0:
+            parts.update(reset_breakdown(env_id, args.reset_breakdown))
+        for name, v in parts.items():
             key = f"{name} ({env_id})"
             figures[key] = v
-            print(f"{key}: {v:.1f}" if isinstance(v, float) else f"{key}: {v}", flush=True)
+            print(
+                f"{key}: {v:.2f}"
+                if name.startswith("reset")
+                else f"{key}: {v:.1f}"
+                if isinstance(v, float)
+                else f"{key}: {v}",
+                flush=True,
+            )
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=2) + "\n")
     return 0

@@ -266,7 +266,7 @@ def test_bench_env_runs_and_prints_its_figures():
 
     root = Path(__file__).resolve().parents[1]
     r = subprocess.run(
-        [sys.executable, str(root / "benchmarks" / "bench_env.py"), "--steps", "40"],
+        [sys.executable, str(root / "benchmarks" / "bench_env.py"), "--steps", "40", "--reset-breakdown", "3"],
         capture_output=True,
         text=True,
         timeout=600,
@@ -276,6 +276,13 @@ def test_bench_env_runs_and_prints_its_figures():
     for env_id in ("CraneLift-v1", "CraneRecover-v1"):  # bench_env.BENCH_IDS
         assert re.search(rf"^env layer overhead \(%\) \({env_id}\): -?[0-9.]+$", r.stdout, re.M), r.stdout
         assert re.search(rf"^env steps per second \({env_id}\): [0-9.]+$", r.stdout, re.M)
+        # the reset's split: non-negative parts that add up to the resets' time
+        ms = {
+            m.group(1): float(m.group(2))
+            for m in re.finditer(rf"^reset: (.*) \(ms\) \({env_id}\): ([0-9.]+)$", r.stdout, re.M)
+        }
+        assert len(ms) == 6 and abs(sum(ms.values()) - 2 * ms["total"]) < 0.05, ms
+        assert re.search(rf"^reset: static payload limits, calls per reset \({env_id}\): [1-9]", r.stdout, re.M)
 
 
 @pytest.mark.slow
