@@ -185,6 +185,19 @@ def test_the_goals_interval_arithmetic_and_the_where_filter(tmp_path, capsys, be
     assert m.main([str(a), str(b), "--where", "nope"]) == 2
 
 
+def test_bench_quarter_power_times_both_forms_and_counts_the_bits_they_differ_in(capsys, benchmark_script):
+    """benchmarks/bench_quarter_power.py: the orifice's s**0.25 against sqrt(sqrt(s)) on the
+    model's arguments; they differ in the last bit only, for a share of the arguments."""
+    m = benchmark_script("bench_quarter_power")
+    assert m.main(["--n", "200000", "--repeats", "2"]) == 0
+    out = dict(line.split(": ", 1) for line in capsys.readouterr().out.splitlines())
+    assert float(out["pow(s, 0.25) (ns a call)"]) > 0 and float(out["sqrt(sqrt(s)) (ns a call)"]) > 0
+    assert 1.0 < float(out["arguments where they differ (%)"]) < 50.0
+    assert out["largest difference (units in the last place)"] == "1"
+    s = m.arguments(1000)
+    assert s.min() >= 4.0e8 and s.max() <= 1.6e15 + 4.0e8  # P_LAMINAR^2 .. (40 MPa)^2 + P_LAMINAR^2
+
+
 def test_profile_physics_writes_a_perf_map_that_names_the_compiled_physics(tmp_path):
     """benchmarks/profile_physics.py --map-only: the perf map of numba's compiled functions
     names the physics step at an address (perf itself is not needed for this part)."""
