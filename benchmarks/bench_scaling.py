@@ -13,7 +13,10 @@ Run from the repository root::
   (the physics' own scaling: cache, memory and the host's neighbours);
 - ``SubprocVecEnv, 1 env``: SB3's worker over a pipe, one env: the cost of the IPC alone;
 - ``SubprocVecEnv, 2 envs``: what training uses with --vec-env subproc;
-- ``batched, 2 envs, 2 threads``: the batched env (one process, the physics on threads).
+- ``batched, 2 envs, 2 threads``: the batched env (one process, the physics on threads);
+- ``synthetic compiled loop, two free processes / one``: the same two-process start with a
+  compiled arithmetic loop instead of the env (no memory traffic, no Python): what the two
+  cores give a workload that scales perfectly, the ceiling for ``two free processes``.
 
 Ratios are against ``one env`` of the same run; ``ipc overhead (us/step)`` is the per-step
 difference between the 1-env SubprocVecEnv and the env in process.
@@ -22,9 +25,13 @@ difference between the 1-env SubprocVecEnv and the env in process.
 from __future__ import annotations
 
 import argparse
+import math
 import multiprocessing as mp
 import sys
+import time
 from pathlib import Path
+
+from numba import njit
 
 ROOT = Path(__file__).resolve().parents[1]
 for _p in (ROOT, ROOT / "benchmarks"):  # the package, and bench_throughput beside this file
@@ -61,6 +68,42 @@ def free_processes(n: int, k: int = 2) -> float:
     return float(sum(rates))
 
 
+@njit(cache=False, nogil=True)
+def _spin(n):
+    acc = 0.0
+    for i in range(n):
+        acc += math.sqrt(i + 1e-9 * acc)
+    return acc
+
+
+def _spin_rate(n: int) -> float:
+    """Iterations per second of the compiled loop (compiled on first use)."""
+    _spin(10)
+    t0 = time.perf_counter()
+    _spin(n)
+    return n / (time.perf_counter() - t0)
+
+
+def _spin_worker(n: int, start, out) -> None:
+    _spin_rate(1000)  # compile
+    start.wait()
+    out.put(_spin_rate(n))
+
+
+def synthetic_scaling(n: int, k: int = 2) -> float:
+    """The summed rate of k processes running the compiled loop together, against one."""
+    one = _spin_rate(n)
+    ctx = mp.get_context("spawn")
+    start, out = ctx.Barrier(k), ctx.Queue()
+    ps = [ctx.Process(target=_spin_worker, args=(n, start, out)) for _ in range(k)]
+    for p in ps:
+        p.start()
+    rates = [out.get() for _ in ps]
+    for p in ps:
+        p.join()
+    return float(sum(rates)) / one
+
+
 def main(argv=None) -> int:
     import warnings
 
@@ -83,6 +126,8 @@ def main(argv=None) -> int:
         print(f"{name} / one env: {v / base:.2f}")
     ipc = 1e6 / rows[2][1] - 1e6 / base
     print(f"ipc overhead (us/step): {ipc:.1f}")
+    spin = synthetic_scaling(2_000_000 if args.quick else 400_000_000)
+    print(f"synthetic compiled loop, two free processes / one: {spin:.2f}")
     return 0
 
 
