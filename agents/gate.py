@@ -297,6 +297,21 @@ def episode(
     }
 
 
+def outcome_counts(recs: list[dict]) -> dict[str, int]:
+    """How many of :func:`episode`'s records have a ground failure, overturn, overturn in a
+    scenario with a failure, overturn after their scenario's failure time, and succeed."""
+    failed = [math.isfinite(r["failure_time"]) for r in recs]
+    return {
+        "failure": sum(failed),
+        "overturned": sum(bool(r["overturned"]) for r in recs),
+        "overturned with a failure": sum(bool(r["overturned"]) and f for r, f in zip(recs, failed, strict=True)),
+        "overturned after a failure": sum(
+            bool(r["overturned"]) and f and r["time"][-1] > r["failure_time"] for r, f in zip(recs, failed, strict=True)
+        ),
+        "success": sum(bool(r["success"]) for r in recs),
+    }
+
+
 def collect(env_id: str, seeds: list[int], env_kwargs: dict | None, base: str, workers: int = 1) -> list[dict]:
     """:func:`episode` of every seed, in seed order (``workers`` processes)."""
     from agents.oracle import solve_seeds
@@ -538,6 +553,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     x, y = dataset(recs, forces)
     print(f"{env_id}: {len(recs)} training episodes of {args.base}, {len(y)} labelled steps, {int(y.sum())} positive")
+    c = outcome_counts(recs)
+    print(
+        f"  {c['failure']} with a ground failure; {c['overturned']} overturn, {c['overturned with a failure']} of them "
+        f"with a failure, {c['overturned after a failure']} after its time; {c['success']} succeed"
+    )
     net = fit(x, y, seed=args.seed, epochs=args.epochs)
     sel = _cached_collect(
         os.path.join(cache, f"select_{args.select_seed0}_{args.select_episodes}.npz"),
