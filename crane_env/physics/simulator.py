@@ -309,6 +309,13 @@ class Simulator:
         the state is finite and further calls do nothing (after 1: the state the call started
         from; after 2: the last finite (sub)step's; after 3: where the call ended), and so are the outputs
         and measures read from it.
+
+        The same run in one call or in several is the same to round-off, not bit for bit, with
+        the hydraulic drive: each call ends by evaluating the outputs at its final state, which
+        solves the pump-line pressures again there, and the next step starts its solve from
+        that value (its warm start). A second of the lift in one call and in ten differs by
+        about 1e-13 of the chamber pressures; a crane rocking on an edge amplifies that like any
+        other perturbation. A given sequence of calls (as the envs make) is bit-identical.
         """
         if not math.isfinite(duration) or duration < 0:
             raise ValueError(f"duration must be finite and >= 0, got {duration!r}")
