@@ -455,6 +455,29 @@ def _check_energy(sim, ref, label):
 # larger; nor against the kinetic energy alone, which is zero at the start.
 
 
+def test_the_energy_check_counts_the_ideal_servos_work_at_the_force_the_step_applies():
+    """integrator.energy_check on 0.1 s calls through a ground failure, a load drop at 15 deg
+    and the crane rocking back onto its wheels (the README's simulator example, 10 m): the
+    servo's work is its force at the step's end, where the implicit step applies it. Counted at
+    the predicted state (before), the call at 13.7 s "created" 2.5 kJ against a tolerance of
+    2.2 kJ, a false STATUS_ENERGY; the created energy now stays a small share of the tolerance."""
+    grounds = [Ground()] * 8
+    grounds[0] = Ground.failing(at=4.0)
+    sim = Simulator(reference())
+    sim.reset(
+        swing=math.radians(-135), elevation=math.radians(48), telescope=15.0, rope=3.0, payload=3000.0, grounds=grounds
+    )
+    dropped, worst = False, 0.0
+    for _ in range(140):  # 14 s
+        if not dropped and sim.tilt > math.radians(15):
+            sim.drop_load()
+            dropped = True
+        assert sim.advance(0.1) == L.STATUS_OK, (sim.t, sim.status, sim.work.energy[2:4])
+        worst = max(worst, sim.work.energy[2] / sim.work.energy[3])
+    assert dropped and math.degrees(sim.tilt) < 5.0  # the drop saved it: the rocking happened
+    assert worst < 0.2, worst
+
+
 @pytest.mark.slow
 def test_energy_is_conserved_over_20_s():
     """20 s of the reference ODE without any damping or friction, on the wheels (outriggers

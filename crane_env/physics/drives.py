@@ -52,20 +52,28 @@ def drive_forces(prm, x, drive, tref, w, out, implicit):
     if drive[DRIVE_MODE] != DRIVE_IDEAL:
         return
     for m in range(4):
-        k = DRIVEN[m]
-        vi = 6 + k
-        kp = prm.servo[m, 0]
-        kd = prm.servo[m, 1]
-        qref = drive[IDQREF + m] + drive[IDQDREF + m] * (tref - drive[DRIVE_T0])
-        tau = kp * (qref - x[Q_DRIVEN[m]]) + kd * (drive[IDQDREF + m] - x[IV + vi]) + drive[IDTAUFF + m]
-        if m == 3 and tau > 0.0:
-            tau = 0.0
-        elif implicit:
-            w.D[vi, vi] += kd
-            w.K[vi, vi] += kp
+        vi = 6 + DRIVEN[m]
+        tau, cut = servo_force(prm, x, drive, m, tref)
+        if not cut and implicit:
+            w.D[vi, vi] += prm.servo[m, 1]
+            w.K[vi, vi] += prm.servo[m, 0]
         w.Qc[vi] += tau
         out[ITAU + m] = tau
     out[ROPE_TENSION] = -out[ITAU + 3]
+
+
+@njit
+def servo_force(prm, x, drive, m, tref):
+    """The ideal drive's force on driven joint m (0-3: q7, q8, q9, q13) at the state x and the
+    reference time tref (s), N or N m, and whether the rope's slack cut it to zero."""
+    kp = prm.servo[m, 0]
+    kd = prm.servo[m, 1]
+    vi = 6 + DRIVEN[m]
+    qref = drive[IDQREF + m] + drive[IDQDREF + m] * (tref - drive[DRIVE_T0])
+    tau = kp * (qref - x[Q_DRIVEN[m]]) + kd * (drive[IDQDREF + m] - x[IV + vi]) + drive[IDTAUFF + m]
+    if m == 3 and tau > 0.0:
+        return 0.0, True
+    return tau, False
 
 
 @njit

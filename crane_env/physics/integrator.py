@@ -77,7 +77,7 @@ from crane_env.physics.contacts import (
     update_bristles,
     update_ground,
 )
-from crane_env.physics.drives import drive_forces, drive_inertia, joint_stops
+from crane_env.physics.drives import drive_forces, drive_inertia, joint_stops, servo_force
 from crane_env.physics.dynamics import (
     cholesky_solve,
     crba,
@@ -442,7 +442,7 @@ def _commit(prm, x, xp, drive, w, out, dt, alpha, gam, e_pump, e_diss, e_work):
         x[IHV + 13] = 0.0
         x[IHQ + 13] = 0.0
     integrate_q_bdf(x, xp, h, alpha)
-    _drive_work(prm, x, drive, out, w)
+    _drive_work(prm, x, drive, out, w, t + dt)
     update_bristles(prm, x, out, w, dt)
     update_ground(prm, x, out, w, t, dt)
     x[T] = t + dt
@@ -665,12 +665,16 @@ ENERGY_SPEED = 50.0
 
 
 @njit
-def _drive_work(prm, x, drive, out, w):
+def _drive_work(prm, x, drive, out, w, tref):
     """Add the drive's work over the step just committed to w.energy[0] (and its magnitude to
-    w.energy[1]), J: each drive force (out[TAU_DRIVE], at the step's predicted state) times its
-    joint's increment (x[HIST_Q], velocity coordinates): q7, q8, q9, q13 of the ideal servo;
-    q7, q8, q9 and the winch drum's L_d of the hydraulic actuators (the rope between drum and
-    hook is part of the system, ``system_energy``). Passive: none."""
+    w.energy[1]), J: each drive force times its joint's increment (x[HIST_Q], velocity
+    coordinates). The ideal servo on q7, q8, q9, q13: its force at the step's end state and
+    reference time ``tref`` (s), where the implicit step applies it (the servo law is linear, so
+    the linearised force of the step is exactly that one; its value at the predicted state, off
+    by kp dq + kd dv, made a call through an impact "create" kJ: tests/test_integrator.py). The
+    hydraulic actuators on q7, q8, q9 and the winch drum's L_d: out[TAU_DRIVE], at the step's
+    predicted state (the rope between drum and hook is part of the system,
+    ``system_energy``). Passive: none."""
     mode = drive[DRIVE_MODE]
     if mode == DRIVE_PASSIVE:
         return
@@ -678,9 +682,11 @@ def _drive_work(prm, x, drive, out, w):
     for m in range(4):
         if hydraulic:
             vi = int(prm.hyd[H_VIDX + m])
+            tau = out[ITAU + m]
         else:
             vi = VJ0 + DRIVEN[m]
-        e = out[ITAU + m] * x[IHQ + vi]
+            tau = servo_force(prm, x, drive, m, tref)[0]
+        e = tau * x[IHQ + vi]
         w.energy[0] += e
         w.energy[1] += abs(e)
 
