@@ -299,14 +299,16 @@ def episode(
 
 def outcome_counts(recs: list[dict]) -> dict[str, int]:
     """How many of :func:`episode`'s records have a ground failure, overturn, overturn in a
-    scenario with a failure, overturn after their scenario's failure time, and succeed."""
+    scenario with a failure, overturn after their scenario's failure time (the episode reached
+    it, as the env's ``info["ground_failed"]`` reads it), and succeed."""
     failed = [math.isfinite(r["failure_time"]) for r in recs]
     return {
         "failure": sum(failed),
         "overturned": sum(bool(r["overturned"]) for r in recs),
         "overturned with a failure": sum(bool(r["overturned"]) and f for r, f in zip(recs, failed, strict=True)),
         "overturned after a failure": sum(
-            bool(r["overturned"]) and f and r["time"][-1] > r["failure_time"] for r, f in zip(recs, failed, strict=True)
+            bool(r["overturned"]) and f and r["time"][-1] >= r["failure_time"]
+            for r, f in zip(recs, failed, strict=True)
         ),
         "success": sum(bool(r["success"]) for r in recs),
     }

@@ -97,6 +97,8 @@ def measure(env_id: str, n_steps: int, seed: int = 0) -> dict[str, float]:
     }
 
 
+#: untimed resets (and a step each) before ``reset_breakdown`` times its resets
+WARM_RESETS = 8
 #: the simulator methods a reset's time is split into, by the name they are reported under
 RESET_PARTS = {
     "static_payload_limit": "static payload limits",
@@ -115,7 +117,9 @@ def reset_breakdown(env_id: str, n_resets: int, seed: int = 0) -> dict[str, floa
     import crane_env  # noqa: F401
 
     env = gym.make(env_id).unwrapped
-    env.reset(seed=seed)  # compile / warm
+    for k in range(WARM_RESETS):  # compile / warm: a start motion and a failure among them
+        env.reset(seed=seed + 100_000 + k)
+        env.step(env.action_space.sample())
     sim = env.sim
     own = dict.fromkeys(RESET_PARTS, 0.0)
     calls = dict.fromkeys(RESET_PARTS, 0)

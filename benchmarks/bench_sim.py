@@ -123,14 +123,17 @@ def motion_facts(sim, tipover: float, swing: float) -> dict[str, float]:
     deg of tilt in the mechanical tip-over, and the swing's peak tilt (deg)."""
     setup_tipover(sim)
     fall = math.nan
-    while sim.t < tipover - 1e-9 and math.isnan(fall):
-        sim.advance(0.1)
+    for _ in range(round(tipover / 0.1)):
+        if sim.advance(0.1) != 0:
+            raise RuntimeError(f"simulation failed with status {sim.status}")
         if sim.tilt > math.radians(60.0):
             fall = sim.t - 0.5
+            break
     setup_swing(sim)
     peak = 0.0
-    while sim.t < swing - 1e-9:
-        sim.advance(0.1)
+    for _ in range(round(swing / 0.1)):
+        if sim.advance(0.1) != 0:
+            raise RuntimeError(f"simulation failed with status {sim.status}")
         peak = max(peak, sim.tilt)
     return {"fall": fall, "peak": math.degrees(peak)}
 

@@ -99,6 +99,11 @@ def compare(
     seeds = sorted(set(a) & set(b))
     if not seeds:
         raise ValueError("the two files share no seed")
+    for rows in (a, b):
+        have = next(iter(rows.values()))
+        for col in (column, where):
+            if col is not None and col not in have:
+                raise ValueError(f"no column {col!r} (the file has {', '.join(have)})")
 
     def flag(row: dict) -> bool:
         return _flag(row, column) and (where is None or _flag(row, where))
@@ -138,8 +143,9 @@ def main(argv: list[str] | None = None) -> int:
         lo, hi = wilson(k, n)
         print(f"{c} ({name}): {k}")
         print(f"{c} ({name}), % and 95 % Wilson interval: {100 * k / n:.3g} [{100 * lo:.3g}, {100 * hi:.3g}]")
-    print(f"most {c} of {n} for {na}'s interval to lie below {nb}'s: {most_below(r['b'], n)}")
-    print(f"most {c} of {n} for {nb}'s interval to lie below {na}'s: {most_below(r['a'], n)}")
+    for x, y, k in ((na, nb, r["b"]), (nb, na, r["a"])):
+        j = most_below(k, n)
+        print(f"most {c} of {n} for {x}'s interval to lie below {y}'s: {j if j >= 0 else 'none (even 0 overlaps)'}")
     print(f"{c} in both: {r['both']}")
     print(f"{c} in {na} only: {r['only a']}")
     print(f"{c} in {nb} only: {r['only b']}")

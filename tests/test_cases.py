@@ -25,6 +25,7 @@ from crane_env.cases.scenarios import (
     ROLLED_BACK_TILT_DEG,
     BoomLoweringCase,
     GroundFailureCase,
+    SlewCase,
     _labels,
     _sway,
     start_case1,
@@ -245,10 +246,25 @@ def test_the_scan_cli_sets_a_cases_fields_and_refuses_ones_it_lacks(capsys):
     assert rows[0]["A.peak_tilt_deg"] == ref["A.peak_tilt_deg"] and rows[0]["B.peak_tilt_deg"] == ref["B.peak_tilt_deg"]
     assert rows[1]["A.peak_tilt_deg"] > rows[0]["A.peak_tilt_deg"] + 0.5  # a faster lowering raises the peak
     assert set(rows[0]) == {"lower_volts", "A.overturned", "A.peak_tilt_deg", "B.overturned", "B.peak_tilt_deg"}
-    assert scan.parse_sets(3, ["direction=-1", "rope=5.8,6"]) == [("direction", [-1]), ("rope", [5.8, 6.0])]
-    for bad, word in ((["nope=1"], "nope"), (["rope"], "FIELD=V"), (["rope=x"], "rope")):
+    sets = scan.parse_sets(3, ["direction=-1", "rope=5.8,6"])
+    assert sets == [("direction", [-1]), ("rope", [5.8, 6.0])] and type(sets[0][1][0]) is int
+    assert scan.parse_sets(2, ["lever_ramp=1.2"]) == [("lever_ramp", [1.2])]  # an optional number
+    bad_sets = (
+        (3, ["nope=1"], "nope"),
+        (3, ["rope"], "FIELD=V"),
+        (3, ["rope=x"], "rope"),
+        (3, ["direction=0.5"], "direction"),
+        (3, ["volts=1"], "volts is not a number field"),
+        (1, ["drive=x"], "drive is not a number field"),
+    )
+    for n, bad, word in bad_sets:
         with pytest.raises(ValueError, match=word):
-            scan.parse_sets(3, bad)
+            scan.parse_sets(n, bad)
+    # the scenario's own levers and windows measure it: a longer ramp slews faster over the window
+    ramp = [r["27.mean_speed_deg_s"] for r in scan.case_rows(3, [("lever_ramp", [1.3, 1.7])], keys=["27.mean*"])]
+    cases = [SlewCase(lever_ramp=v) for v in (1.3, 1.7)]
+    assert ramp == [outcomes(3, run_all(3, sc), sc)["27.mean_speed_deg_s"] for sc in cases]
+    assert ramp != [outcomes(3, run_all(3, sc))["27.mean_speed_deg_s"] for sc in cases]  # the default's window
     with pytest.raises(SystemExit):
         scan.main(["case", "3", "--set", "nope=1"])
     assert "SlewCase has no field 'nope'" in capsys.readouterr().err

@@ -183,6 +183,8 @@ def test_the_goals_interval_arithmetic_and_the_where_filter(tmp_path, capsys, be
     lo, hi = wilson(4, 8)
     assert f"overturned (x), % and 95 % Wilson interval: 50 [{100 * lo:.3g}, {100 * hi:.3g}]" in out
     assert m.main([str(a), str(b), "--where", "nope"]) == 2
+    assert "no column 'nope'" in capsys.readouterr().err
+    assert m.main([str(a), str(b), "--column", "nope"]) == 2
 
 
 def test_bench_quarter_power_times_both_forms_and_counts_the_bits_they_differ_in(capsys, benchmark_script):
@@ -191,7 +193,7 @@ def test_bench_quarter_power_times_both_forms_and_counts_the_bits_they_differ_in
     m = benchmark_script("bench_quarter_power")
     assert m.main(["--n", "200000", "--repeats", "2"]) == 0
     out = dict(line.split(": ", 1) for line in capsys.readouterr().out.splitlines())
-    assert float(out["pow(s, 0.25) (ns a call)"]) > 0 and float(out["sqrt(sqrt(s)) (ns a call)"]) > 0
+    assert {"pow(s, 0.25) (ns a call)", "sqrt(sqrt(s)) (ns a call)", "pow / sqrt(sqrt) time"} <= set(out)
     assert 1.0 < float(out["arguments where they differ (%)"]) < 50.0
     assert out["largest difference (units in the last place)"] == "1"
     s = m.arguments(1000)

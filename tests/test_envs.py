@@ -282,7 +282,14 @@ def test_bench_env_runs_and_prints_its_figures():
             for m in re.finditer(rf"^reset: (.*) \(ms\) \({env_id}\): ([0-9.]+)$", r.stdout, re.M)
         }
         assert len(ms) == 6 and abs(sum(ms.values()) - 2 * ms["total"]) < 0.05, ms
-        assert re.search(rf"^reset: static payload limits, calls per reset \({env_id}\): [1-9]", r.stdout, re.M)
+        rest = ms["the rest, the sampler's and the env's Python"]
+        assert rest < 0.5 * ms["total"], ms  # the wrappers caught the reset's compiled parts
+        calls = {
+            m.group(1): float(m.group(2))
+            for m in re.finditer(rf"^reset: (.*), calls per reset \({env_id}\): ([0-9.]+)$", r.stdout, re.M)
+        }
+        assert calls["static payload limits"] >= (11 if env_id == "CraneLift-v1" else 1), calls  # the draw's
+        assert calls["settles (Simulator.reset)"] >= 1 and calls["start motion (Simulator.advance)"] <= 1, calls
 
 
 @pytest.mark.slow

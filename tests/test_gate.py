@@ -469,17 +469,18 @@ def test_lift_guarded_slew_is_the_tilt_guard_with_the_gates_swing(env):
 
 def test_outcome_counts_split_the_overturns_by_the_failure_and_its_time():
     """agents.gate.outcome_counts (the training set's figures in the gate's README): a failure
-    is a finite failure time; an overturn counts "after" only when the episode ran past it."""
+    is a finite failure time; an overturn counts "after" only when the episode reached it."""
     from agents.gate import outcome_counts
 
     def rec(t_f, end, over, ok=False):
         return {"failure_time": t_f, "time": np.array([0.0, end]), "overturned": over, "success": ok}
 
     recs = [rec(math.inf, 9.0, True), rec(5.0, 9.0, True), rec(5.0, 3.0, True), rec(5.0, 20.0, False, True)]
+    recs.append(rec(5.0, 5.0, True))  # ended at the failure time: reached it (ground_failed's >=)
     assert outcome_counts(recs) == {
-        "failure": 3,
-        "overturned": 3,
-        "overturned with a failure": 2,
-        "overturned after a failure": 1,
+        "failure": 4,
+        "overturned": 4,
+        "overturned with a failure": 3,
+        "overturned after a failure": 2,
         "success": 1,
     }

@@ -87,7 +87,8 @@ def test_gym_make_vec_builds_the_batched_env_and_it_matches_sync_vector_env():
     assert all(e.difficulty == "hard" and e.version == 1 and e.task_name == "lift" for e in bat.envs)
     sync = gym.make_vec("CraneLift-v1", num_envs=3, vectorization_mode="sync", **kw)
     assert isinstance(sync, gym.vector.SyncVectorEnv)
-    assert gym.make_vec("CraneRecover-v1", num_envs=2).envs[0].task_name == "recover"
+    recover = gym.make_vec("CraneRecover-v1", num_envs=2)
+    assert recover.envs[0].task_name == "recover"
     acts = np.random.default_rng(3).uniform(-1, 1, (14, 3, 4)).astype(np.float32)
     runs = []
     for v in (bat, sync):
@@ -101,6 +102,13 @@ def test_gym_make_vec_builds_the_batched_env_and_it_matches_sync_vector_env():
     assert any(t.any() for t in runs[1][4::4])  # the time limit cut episodes: autoresets ran
     for k, (a, b) in enumerate(zip(*runs, strict=True)):
         np.testing.assert_array_equal(a, b, err_msg=f"item {k}")
+    # gym.make's own kwargs and make_vec's defaults are taken as sync mode takes them
+    one = gym.make_vec("CraneRecover-v1", disable_env_checker=True, max_episode_steps=None)
+    assert one.num_envs == 1 and one._core.max_episode_steps == 300
+    with pytest.raises(ValueError, match="human"):
+        gym.make_vec("CraneRecover-v1", num_envs=2, render_mode="human")
+    for v in (one, recover):
+        v.close()
 
 
 def test_bad_arguments_are_clear_errors():

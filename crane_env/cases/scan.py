@@ -73,7 +73,7 @@ def geometry_row(clearance: float, half_track: float, cases=(2, 4), case4=None) 
                 B_overturned=o["B.overturned"],
             )
         if 4 in cases:
-            o = outcomes(4, run_all(4, case4))
+            o = outcomes(4, run_all(4, case4), case4)
             for v in FRICTIONS:
                 row[f"skid_{v}_deg"] = o[f"{v}.yaw_skid_deg"]
                 row[f"tilt_{v}_deg"] = o[f"{v}.peak_tilt_deg"]
@@ -86,7 +86,7 @@ def elevation_row(elevation_deg: float, sc: SlewCase | None = None) -> dict:
     """Case 3's rocking (deg) at 27 and 18 deg/s with the boom at ``elevation_deg``, the
     calibrated levers kept."""
     sc = dataclasses.replace(sc or SlewCase(), elevation_deg=elevation_deg)
-    o = outcomes(3, run_all(3, sc))
+    o = outcomes(3, run_all(3, sc), sc)
     row = {"elevation_deg": elevation_deg}
     for v in ("27", "18"):
         row[f"{v}_speed"] = o[f"{v}.mean_speed_deg_s"]
@@ -109,20 +109,32 @@ def parse_sets(n: int, sets: list[str]) -> list[tuple[str, list]]:
     """``FIELD=V[,V ...]`` of case n's scenario into (field, values of the field's type); a
     field the scenario lacks or a value that is not of its type is a ValueError naming it."""
     kind = CASES[n][0]
-    types = {f.name: f.type for f in dataclasses.fields(kind)}
+    default = kind()
+    names = [f.name for f in dataclasses.fields(kind)]
     out = []
     for item in sets:
         name, eq, values = item.partition("=")
         if not eq or not values:
             raise ValueError(f"--set takes FIELD=V[,V ...], got {item!r}")
-        if name not in types:
-            raise ValueError(f"{kind.__name__} has no field {name!r} (it has {', '.join(types)})")
-        t = str(types[name])
-        conv = int if t.startswith("int") else str if t.startswith("str") else float
+        if name not in names:
+            raise ValueError(f"{kind.__name__} has no field {name!r} (it has {', '.join(names)})")
+        # a number field (float, int, or float | None at a number); no other kind is scanned
+        d = getattr(default, name)
+        if d is None:  # an optional number (BoomLoweringCase.lever_ramp: None = its own default)
+            d = 0.0
+        if isinstance(d, bool) or not isinstance(d, (int, float)):
+            raise ValueError(f"{name} is not a number field ({type(d).__name__}); the scan sets numbers only")
+        conv = int if isinstance(d, int) else float
         try:
-            out.append((name, [conv(v) for v in values.split(",")]))
+            vals = [conv(v) for v in values.split(",")]
         except ValueError:
             raise ValueError(f"{name} takes {conv.__name__} values, got {values!r}") from None
+        for v in vals:
+            try:
+                kind(**{name: v})
+            except (TypeError, ValueError) as e:
+                raise ValueError(f"{name}={v!r}: {e}") from None
+        out.append((name, vals))
     return out
 
 
@@ -134,8 +146,9 @@ def case_rows(n: int, sets: list[tuple[str, list]], keys=None, clearance=None, h
     names = [name for name, _ in sets]
     for values in itertools.product(*(v for _, v in sets)):
         fields = dict(zip(names, values, strict=True))
+        sc = kind(**fields)
         with wheel_geometry(clearance, half_track):
-            o = outcomes(n, run_all(n, kind(**fields)))
+            o = outcomes(n, run_all(n, sc), sc)  # measured with the scenario's own windows and levers
         yield {**fields, **{k: v for k, v in o.items() if any(fnmatch.fnmatchcase(k, p) for p in pats)}}
 
 

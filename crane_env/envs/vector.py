@@ -85,6 +85,8 @@ class _BatchCore:
         kw = dict(env_kwargs or {})
         if "task" in kw or "version" in kw:
             raise ValueError("env_kwargs must not set task or version: they follow env_id")
+        if kw.get("render_mode") == "human":
+            raise ValueError("render_mode='human' is the single env's live viewer; the batched env renders 'rgb_array'")
         self.max_episode_steps = _positive_int("max_episode_steps", kw.pop("max_episode_steps", max_steps))
         self.env_id = env_id
         self.envs = [CraneEnv(task=task, version=version, **kw) for _ in range(n)]
@@ -447,16 +449,28 @@ def make_vec(env_id: str, num_envs: int, n_threads: int | None = None, **env_kwa
 
 
 def vector_entry_point(
-    num_envs: int = 1, *, task: str, version: int, n_threads: int | None = None, **env_kwargs
+    num_envs: int = 1,
+    *,
+    task: str,
+    version: int,
+    n_threads: int | None = None,
+    max_episode_steps: int | None = None,
+    disable_env_checker: bool | None = None,
+    **env_kwargs,
 ) -> CraneVectorEnv:
     """Every crane id's ``vector_entry_point``: ``gym.make_vec(id, num_envs, **kwargs)`` builds
     the batched env (Gymnasium 1.x's default where an id has one, as its CartPole does;
     ``vectorization_mode="sync"`` or ``"async"`` still give Gymnasium's own). Gymnasium passes the
-    registration's ``task`` and ``version`` (which name the id), its ``max_episode_steps`` and the
-    caller's kwargs; ``n_threads`` among them sets the threads, the rest go to every env."""
+    registration's ``task`` and ``version`` (which name the id; a caller's ``task=`` replaces
+    them, as it does in sync mode), its ``max_episode_steps`` and the caller's kwargs:
+    ``n_threads`` sets the threads, ``max_episode_steps`` the time limit (None: the id's),
+    ``disable_env_checker`` is ``gym.make``'s and has nothing to disable here (the batched env
+    wraps no checker), and the rest go to every env."""
     ids = [i for i, (t, _steps, v) in ENV_SPECS.items() if t == task and v == version]
     if not ids:
         raise ValueError(f"no crane id has task {task!r} and version {version!r}")
+    if max_episode_steps is not None:
+        env_kwargs["max_episode_steps"] = max_episode_steps
     return CraneVectorEnv(ids[0], num_envs, n_threads, env_kwargs)
 
 
