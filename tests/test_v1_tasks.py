@@ -97,6 +97,35 @@ def test_v1_weights_bound_the_shaping_by_the_alive_reward():
 
 
 @pytest.mark.parametrize("env_id", ["CraneLift-v1", "CraneRecover-v1"])
+def test_bang_bang_levers_keep_the_energy_check_far_from_its_tolerance(env_id):
+    """Held bang-bang levers (each lever full one way or the other for 1-5 control steps), 12
+    episodes: no control call comes near a false STATUS_ENERGY (the energy check's docstring:
+    below 0.2 of the tolerance; measured 0.04 on both tasks), and none fails. A false alarm
+    would end an episode charged as an overturn: the hydraulic work counted at the step's
+    predicted state is accurate enough here (the ideal servo's was not)."""
+    env = gym.make(env_id).unwrapped
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for ep in range(12):
+        env.reset(seed=500 + ep)
+        hold = 0
+        for _k in range(300):
+            if hold == 0:
+                a = rng.choice([-1.0, 1.0], env.action_space.shape)
+                if a.shape[0] == 5:
+                    a[4] = -1.0
+                hold = int(rng.integers(1, 6))
+            hold -= 1
+            _, _, term, trunc, info = env.step(a)
+            assert not info["sim_error"], (ep, info["sim_error"])
+            created, tol = env.sim.energy_balance
+            worst = max(worst, created / tol)
+            if term or trunc:
+                break
+    assert worst < 0.2, worst
+
+
+@pytest.mark.parametrize("env_id", ["CraneLift-v1", "CraneRecover-v1"])
 def test_every_term_is_bounded_under_bang_bang_levers(env_id):
     """Bang-bang levers (an adversary's), 60 steps from 3 seeds: every term within its bound."""
     env = gym.make(env_id)
