@@ -56,10 +56,12 @@ def _worker(n: int, seed: int, start, out) -> None:
     out.put(_one(n, seed))
 
 
-def free_processes(n: int, k: int = 2) -> float:
+def free_processes(n: int, k: int = 2, worker=_worker) -> float:
+    """The summed rate of k spawned processes, each running ``worker(n, i, start, out)`` (i its
+    index; warmed, then released together by the barrier ``start``, its rate put on ``out``)."""
     ctx = mp.get_context("spawn")
     start, out = ctx.Barrier(k), ctx.Queue()
-    ps = [ctx.Process(target=_worker, args=(n, i, start, out)) for i in range(k)]
+    ps = [ctx.Process(target=worker, args=(n, i, start, out)) for i in range(k)]
     for p in ps:
         p.start()
     rates = [out.get() for _ in ps]
@@ -84,7 +86,7 @@ def _spin_rate(n: int) -> float:
     return n / (time.perf_counter() - t0)
 
 
-def _spin_worker(n: int, start, out) -> None:
+def _spin_worker(n: int, _i: int, start, out) -> None:
     _spin_rate(1000)  # compile
     start.wait()
     out.put(_spin_rate(n))
@@ -93,15 +95,7 @@ def _spin_worker(n: int, start, out) -> None:
 def synthetic_scaling(n: int, k: int = 2) -> float:
     """The summed rate of k processes running the compiled loop together, against one."""
     one = _spin_rate(n)
-    ctx = mp.get_context("spawn")
-    start, out = ctx.Barrier(k), ctx.Queue()
-    ps = [ctx.Process(target=_spin_worker, args=(n, start, out)) for _ in range(k)]
-    for p in ps:
-        p.start()
-    rates = [out.get() for _ in ps]
-    for p in ps:
-        p.join()
-    return float(sum(rates)) / one
+    return free_processes(n, k, _spin_worker) / one
 
 
 def main(argv=None) -> int:
