@@ -243,3 +243,46 @@ def test_a_bad_action_raises_before_any_env_moves(face):
         venv.step(a)
     assert [e.sim.t for e in venv.envs] == t0
     venv.close()
+
+
+@pytest.mark.parametrize("where", ["physics", "finish"])
+def test_an_error_in_one_envs_step_is_raised_once_no_thread_is_still_stepping(where):
+    """An exception in one env's job (its physics, on whichever thread, or its observation and
+    reward) reaches the caller, and only after every other env's physics running beside it has
+    ended: no thread is left stepping an env the caller goes on to use."""
+    import threading
+    import time
+
+    n, bad = 6, 3
+    venv = CraneVectorEnv("CraneLift-v1", num_envs=n, n_threads=2)
+    venv.reset(seed=0)
+    started, ended = set(), set()
+    lock = threading.Lock()
+
+    def slow(i, control):
+        def run(*args):
+            with lock:
+                started.add(i)
+            time.sleep(0.2)  # the GIL released, as the compiled physics releases it
+            out = control(*args)
+            with lock:
+                ended.add(i)
+            return out
+
+        return run
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("boom")
+
+    for i, e in enumerate(venv.envs):
+        if i != bad:
+            e.sim.control = slow(i, e.sim.control)
+    if where == "physics":
+        venv.envs[bad].sim.control = boom
+    else:
+        venv.envs[bad]._finish_step = boom
+    with pytest.raises(RuntimeError, match="boom"):
+        venv.step(np.zeros((n, 4), np.float32))
+    with lock:
+        assert started and started == ended, (started, ended)
+    venv.close()
