@@ -1,5 +1,5 @@
 """Throughput for RL, side by side in one run: env steps per second of one env, the batched
-vector env (1 and 2 threads), SB3's SubprocVecEnv, Gymnasium's Hopper-v5 (when mujoco is
+vector env (2 envs on 1 and 2 threads, 8 and 32 envs on 2), SB3's SubprocVecEnv, Gymnasium's Hopper-v5 (when mujoco is
 installed: ``pip install -e ".[bench]"``), and PPO training end to end with the batched env
 against SubprocVecEnv (2 envs each, 8 envs each, and the batched env's 8 against SubprocVecEnv's 2:
 train.py's default now and before the batched env); plus where an env step's time goes under the action sequences RL
@@ -376,7 +376,7 @@ def main(argv=None) -> int:
     base = one_env(n)
     put("one env (steps/s)", base)
     # each vector figure against one env doing the same work (same trajectories): the ratio
-    configs = [(2, 1, "batched"), (2, 2, "batched"), (8, 2, "batched"), (2, None, "subproc")]
+    configs = [(2, 1, "batched"), (2, 2, "batched"), (8, 2, "batched"), (32, 2, "batched"), (2, None, "subproc")]
     # each pair (vector env, one env on the same work) measured back to back, its order swapped
     # every repeat; the medians and the spread over the repeats are printed (the host is shared:
     # a single pair can be off by half)

@@ -326,7 +326,12 @@ def test_throughput_and_scaling_benchmarks_run_and_print_their_figures():
         assert re.search(r"^one crane env / Hopper-v5 \(per env step\): [0-9.]+$", out, re.M), out
     except ImportError:
         assert "Hopper-v5: mujoco not installed" in out, out
-    for name in ("batched, 2 envs, 2 thread(s)", "batched, 8 envs, 2 thread(s)", "SubprocVecEnv, 2 envs"):
+    for name in (
+        "batched, 2 envs, 2 thread(s)",
+        "batched, 8 envs, 2 thread(s)",
+        "batched, 32 envs, 2 thread(s)",
+        "SubprocVecEnv, 2 envs",
+    ):
         assert re.search(rf"^{re.escape(name)} / one env, same work: [0-9.]+$", out, re.M), out
     assert re.search(r"^breakdown held: restarts per control step: [0-9.]+$", out, re.M), out
     assert re.search(r"^breakdown random: reset us/step: [0-9.]+$", out, re.M), out
