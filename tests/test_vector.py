@@ -245,44 +245,64 @@ def test_a_bad_action_raises_before_any_env_moves(face):
     venv.close()
 
 
-@pytest.mark.parametrize("where", ["physics", "finish"])
-def test_an_error_in_one_envs_step_is_raised_once_no_thread_is_still_stepping(where):
-    """An exception in one env's job (its physics, on whichever thread, or its observation and
-    reward) reaches the caller, and only after every other env's physics running beside it has
-    ended: no thread is left stepping an env the caller goes on to use."""
+@pytest.mark.parametrize("n, where", [(3, "physics"), (3, "finish"), (2, "physics")])
+def test_an_error_in_one_envs_step_is_raised_only_after_every_thread_has_stopped(n, where):
+    """An exception in one env's job (its physics, or its observation and reward) reaches the
+    caller only after the job running beside it on the pool's thread has ended: no thread is
+    left stepping an env the caller goes on to use. The error is raised on the calling thread
+    (only there could run_jobs return early) while the pool's thread is inside a slow job."""
+    # n = 3: more envs than threads (run_jobs' shared counter); n = 2: a job per thread (the
+    # physics only on the threads, the observation and reward after, on this thread)
     import threading
     import time
 
-    n, bad = 6, 3
     venv = CraneVectorEnv("CraneLift-v1", num_envs=n, n_threads=2)
-    venv.reset(seed=0)
-    started, ended = set(), set()
-    lock = threading.Lock()
+    try:
+        venv.reset(seed=0)
+        caller = threading.get_ident()
+        pool_busy, caller_failing = threading.Event(), threading.Event()
+        started, ended = set(), set()
+        lock = threading.Lock()
 
-    def slow(i, control):
-        def run(*args):
-            with lock:
-                started.add(i)
-            time.sleep(0.2)  # the GIL released, as the compiled physics releases it
-            out = control(*args)
-            with lock:
-                ended.add(i)
-            return out
+        def wrap_control(i, control):
+            def run(*args):
+                if threading.get_ident() == caller:
+                    assert pool_busy.wait(30), "the pool's thread never took a job"
+                    if where == "physics":
+                        caller_failing.set()
+                        raise RuntimeError("boom")
+                    return control(*args)
+                with lock:
+                    started.add(i)
+                pool_busy.set()
+                # held here until the calling thread is about to raise (so the pool's thread
+                # cannot take every job), then a while longer, the GIL released as the
+                # compiled physics releases it
+                assert caller_failing.wait(30), "the calling thread never failed"
+                time.sleep(0.1)
+                out = control(*args)
+                with lock:
+                    ended.add(i)
+                return out
 
-        return run
+            return run
 
-    def boom(*args, **kwargs):
-        raise RuntimeError("boom")
+        def wrap_finish(finish):
+            def run(*args, **kwargs):
+                if threading.get_ident() == caller:
+                    caller_failing.set()
+                    raise RuntimeError("boom")
+                return finish(*args, **kwargs)
 
-    for i, e in enumerate(venv.envs):
-        if i != bad:
-            e.sim.control = slow(i, e.sim.control)
-    if where == "physics":
-        venv.envs[bad].sim.control = boom
-    else:
-        venv.envs[bad]._finish_step = boom
-    with pytest.raises(RuntimeError, match="boom"):
-        venv.step(np.zeros((n, 4), np.float32))
-    with lock:
-        assert started and started == ended, (started, ended)
-    venv.close()
+            return run
+
+        for i, e in enumerate(venv.envs):
+            e.sim.control = wrap_control(i, e.sim.control)
+            if where == "finish":
+                e._finish_step = wrap_finish(e._finish_step)
+        with pytest.raises(RuntimeError, match="boom"):
+            venv.step(np.zeros((n, 4), np.float32))
+        with lock:
+            assert started and started == ended, (started, ended)
+    finally:
+        venv.close()

@@ -5,7 +5,7 @@ raises before any env moves), then runs one job per env on ``n_threads`` threads
 taking the next env as it finishes its last: the env's control period (one compiled call,
 :meth:`Simulator.control <crane_env.physics.Simulator.control>`, compiled ``nogil``), its
 observation, reward and info, and its reset where one is due (Python). The physics releases the
-GIL, so one thread's Python (a reset's statics above all: 7-17 ms against about 0.6 ms of
+GIL, so one thread's Python (a reset's statics above all: 3-17 ms against 0.25-0.7 ms of
 physics a step) runs beside the other threads' physics, with no pickling and no inter-process
 traffic. With no more envs than threads (nothing to overlap the Python with) the threads run
 the physics only and the calling thread the rest, which hands the GIL over less often. Each
