@@ -29,8 +29,12 @@ per control step.
 stepped in turns, as the batched env on one thread does, against one after the other, as one env
 doing the same work does (:func:`interleaved_physics`): whether switching simulators costs
 anything by itself. ``physics alone, 8 envs, 2 threads / 1 thread`` (:func:`threaded_physics`):
-the compiled physics of 8 envs on two threads against one, nothing else in the step, the ceiling
-of the batched env's threads.
+the compiled physics of 8 envs on two threads against one, nothing else in the step, each
+thread running its half through all the control steps (free-running): the ceiling of two
+threads. ``physics alone, 8 (32) envs, 2 threads in lockstep / 1 thread`` (:func:`lockstep_physics`):
+the same physics on the batched env's scheduler, every env's control step done before the next
+one starts, as a vector env's step must: the ceiling of the batched env, below the free-running
+one by what the wait at the end of each step costs.
 """
 
 from __future__ import annotations
@@ -254,6 +258,42 @@ def threaded_physics(n_controls: int, repeats: int, num_sims: int = 8, seed: int
         return _paired_ratios(run, 2, 1, repeats, "threaded_physics: one and two threads ended in different states")
 
 
+def lockstep_physics(n_controls: int, repeats: int, num_sims: int = 8, seed: int = 0) -> tuple[float, float, float]:
+    """The physics alone of ``num_sims`` envs on two threads in lockstep, as the batched env
+    steps them: every control step one job per env (its ``Simulator.control``) on the batched
+    env's own scheduler (``_BatchCore.run_jobs``: each thread takes the next env as it finishes
+    its last), all of them done before the next control step starts; against one thread
+    stepping all. Below :func:`threaded_physics`'s free-running threads by what the wait at the
+    end of each control step costs (the last job's tail, the threads' hand-offs): the ceiling of
+    a vector env, whose step returns every env's result, with no Python around the physics.
+    Median and min-max over ``repeats`` back-to-back pairs; the end states are checked
+    bit-identical."""
+    import copy
+    import functools
+
+    from crane_env.envs.vector import _BatchCore
+
+    start, fs, volts = _physics_start(num_sims, n_controls, seed)
+    core = _BatchCore(ENV_ID, num_sims, 2, None)
+    try:
+
+        def run(threads: int):
+            sims = [copy.deepcopy(x) for x in start]
+            t0 = time.perf_counter()
+            if threads == 1:
+                for i in range(num_sims):
+                    for k in range(n_controls):
+                        sims[i].control(volts[k, i], fs)
+            else:
+                for k in range(n_controls):
+                    core.run_jobs([functools.partial(sims[i].control, volts[k, i], fs) for i in range(num_sims)])
+            return time.perf_counter() - t0, sims
+
+        return _paired_ratios(run, 2, 1, repeats, "lockstep_physics: one and two threads ended in different states")
+    finally:
+        core.close()
+
+
 def hopper(n_steps: int, seed: int = 0) -> float | None:
     """Env steps per second of Gymnasium's Hopper-v5 under random actions (None without mujoco)."""
     import gymnasium as gym
@@ -405,6 +445,11 @@ def main(argv=None) -> int:
     med, lo, hi = threaded_physics(max(10, n // 20), max(3, args.repeats))
     put("physics alone, 8 envs, 2 threads / 1 thread", med)
     print(f"physics alone, 8 envs, 2 threads / 1 thread, min-max: {lo:.2f}-{hi:.2f}")
+    for k in (8, 32):  # the same physics in all as threaded_physics's
+        name = f"physics alone, {k} envs, 2 threads in lockstep / 1 thread"
+        med, lo, hi = lockstep_physics(max(10, n * 8 // (20 * k)), max(3, args.repeats), num_sims=k)
+        put(name, med)
+        print(f"{name}, min-max: {lo:.2f}-{hi:.2f}")
     h = hopper(n)
     if h is None:
         print("Hopper-v5: mujoco not installed (pip install -e '.[bench]')")

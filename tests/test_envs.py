@@ -336,6 +336,8 @@ def test_throughput_and_scaling_benchmarks_run_and_print_their_figures():
     assert re.search(r"^breakdown held: restarts per control step: [0-9.]+$", out, re.M), out
     assert re.search(r"^breakdown random: reset us/step: [0-9.]+$", out, re.M), out
     assert re.search(r"^physics alone, 8 envs, 2 threads / 1 thread: [0-9.]+$", out, re.M), out
+    for k in (8, 32):
+        assert re.search(rf"^physics alone, {k} envs, 2 threads in lockstep / 1 thread: [0-9.]+$", out, re.M), out
     assert re.search(r"^physics of 2 envs in turns / one after the other: [0-9.]+$", out, re.M), out
     out = run("bench_scaling.py")
     for name in ("two free processes", "SubprocVecEnv, 1 env", "SubprocVecEnv, 2 envs", "batched, 2 envs, 2 threads"):
