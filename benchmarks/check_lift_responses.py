@@ -48,8 +48,13 @@ import math
 import os
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # run from anywhere without the package installed
+    sys.path.insert(0, str(ROOT))
 
 NEVER = 1 << 40
 #: s after the trigger where :func:`search`'s segments end (the last segment runs to the episode's end)

@@ -26,8 +26,13 @@ import argparse
 import csv
 import math
 import sys
+from pathlib import Path
 
-from agents.evaluation import wilson
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # run from anywhere without the package installed
+    sys.path.insert(0, str(ROOT))
+
+from agents.evaluation import wilson  # noqa: E402
 
 
 def load(specs: str) -> tuple[str, dict[int, dict]]:
