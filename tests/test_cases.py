@@ -23,6 +23,7 @@ from crane_env.cases.scenarios import (
     FRICTIONS,
     OVERTURNED_TILT_DEG,
     ROLLED_BACK_TILT_DEG,
+    TIP_EDGE_TILT_DEG,
     BoomLoweringCase,
     GroundFailureCase,
     SlewCase,
@@ -61,6 +62,27 @@ def test_case1_ground_failure_overturns_about_e_c_and_dropping_the_load_rolls_it
     assert not o["B.overturned"] and o["B.final_tilt_deg"] < ROLLED_BACK_TILT_DEG
     assert o["B.supports_after"] == "bcef", o["B.supports_after"]
     assert runs["B"].payload[-1] == 0.0 and runs["A"].payload[-1] > 0.0
+
+
+def test_case1_the_support_sequence_and_the_supports_at_rest_after_the_drop():
+    """The figures the case-1 text quotes from ``outcomes.json``: the tip about e-c starts at a
+    small tilt (2.6 deg), the pad over the failed ground reaches its bottom before the drop's
+    15 deg (12.8 deg: the finite depth that lets the drop save the crane), and at rest after
+    the drop the supports' mean forces over the last 4 s carry the crane without its payload
+    (vertical balance of the rocking carrier on average)."""
+    runs, o = _case(1)
+    sc = GroundFailureCase()
+    for v in ("A", "B"):  # the same run up to the drop
+        assert 0.0 < o[f"{v}.tip_edge_from_deg"] < TIP_EDGE_TILT_DEG, o[f"{v}.tip_edge_from_deg"]
+        assert o[f"{v}.tip_edge_from_deg"] < o[f"{v}.pad_a_regains_tilt_deg"] < sc.drop_tilt_deg, o
+    assert o["A.pad_a_regains_tilt_deg"] == o["B.pad_a_regains_tilt_deg"]
+    r = runs["B"]
+    carried = sum(o[f"B.final_force_kN_{lab}"] for lab in r.labels) * 1e3
+    g = reference().gravity.g  # no slope in case 1
+    expected = r.weight - (r.payload[0] - r.payload[-1]) * g
+    assert carried == pytest.approx(expected, rel=0.01), (carried, expected)
+    assert o["B.final_force_kN_f"] < o["B.final_force_kN_b"] < o["B.final_force_kN_e"] < o["B.final_force_kN_c"], o
+    assert o["B.final_force_kN_a"] == 0.0 and o["B.final_force_kN_d"] == 0.0
 
 
 def test_case2_raising_the_boom_tilts_the_base_more_than_stopping_it():
@@ -134,6 +156,18 @@ def test_case4_lower_wheel_friction_skids_the_carrier_more_with_the_same_tilt():
     for v in FRICTIONS:
         assert o[f"{v}.settled_start"] and not o[f"{v}.overturned"]
         assert 175.0 < o[f"{v}.turned_deg"] < 190.0, o[f"{v}.turned_deg"]
+    # the lever's speed lies between the paper's case-3 speeds, the same under every friction
+    speeds = [o[f"{v}.swing_speed_deg_s"] for v in FRICTIONS]
+    assert all(18.0 < x < 27.0 for x in speeds) and np.ptp(speeds) < 0.5, speeds
+    # the lower the friction, the faster the carrier turns at the stop, and nearly all of its
+    # turn comes at the stop: the start, over the rear, adds under a tenth of it
+    rates = [o[f"{v}.peak_yaw_rate_deg_s"] for v in FRICTIONS]
+    assert rates[0] < rates[1] < rates[2], rates
+    for v in ("medium", "low"):
+        assert abs(o[f"{v}.yaw_at_stop_deg"]) < 0.1 * o[f"{v}.yaw_skid_deg"], o
+    # after the stop the hook's sway rocks the carrier sideways, most where it does not turn away
+    rock = [o[f"{v}.roll_rock_after_stop_deg"] for v in FRICTIONS]
+    assert rock[0] > rock[1] > rock[2] > 0.1, rock
 
 
 def _env() -> dict[str, str]:

@@ -130,6 +130,29 @@ def mean_swing_speed(run: Run, sc: SlewCase | None = None) -> float:
     return abs(_deg(q7[-1] - q7[0]) / (run.t[m][-1] - run.t[m][0]))
 
 
+def _tip_edge_from_deg(run: Run, sc, edge: str) -> float:
+    """Case 1: the tilt (deg) at the first record after the failure at which only the supports
+    of the tipping edge ``edge`` carry any load (nan if they never carry alone)."""
+    after = np.flatnonzero(run.t >= sc.failure_time)
+    for i in after:
+        if edge != "-" and set(run.loaded_at(int(i))) == set(edge):
+            return _deg(run.tilt[i])
+    return float("nan")
+
+
+def _regains_tilt_deg(run: Run, sc, k: int) -> float:
+    """Case 1: the tilt (deg) at which support ``k`` (0: the outrigger a over the failing
+    ground), unloaded after the failure, first carries load again: the pad reaching the bottom
+    of the failed ground (nan if it does not)."""
+    after = run.t >= sc.failure_time
+    f = run.forces[:, k]
+    off = np.flatnonzero(after & (f <= 0.0))
+    if off.size == 0:
+        return float("nan")
+    back = np.flatnonzero((np.arange(len(f)) > off[0]) & (f > 0.0))
+    return _deg(run.tilt[back[0]]) if back.size else float("nan")
+
+
 def outcomes(n: int, runs: dict[str, Run], scenario=None) -> dict:
     """The measured outcomes of case ``n`` from its runs (one per variant): a flat dict of
     named numbers (degrees, seconds, kN) and strings (support sets)."""
@@ -152,6 +175,11 @@ def outcomes(n: int, runs: dict[str, Run], scenario=None) -> dict:
             )
             o[f"{v}.time_tilt_15_s"] = float(t15)
             o[f"{v}.boom_tip_min_z_m"] = float(r.tip[:, 2].min())
+            o[f"{v}.tip_edge_from_deg"] = _tip_edge_from_deg(r, sc, o[f"{v}.tip_edge"])
+            o[f"{v}.pad_a_regains_tilt_deg"] = _regains_tilt_deg(r, sc, 0)
+            final = r.window(r.t[-1] - FINAL_WINDOW_S, r.t[-1] + 1)
+            for lab, f in zip(r.labels, r.forces[final].mean(axis=0), strict=True):
+                o[f"{v}.final_force_kN_{lab}"] = float(f) / 1e3
         o["B.drop_time_s"] = float(runs["B"].events.get("drop", float("nan"))) if "B" in runs else float("nan")
         if "B" in runs:
             r = runs["B"]
@@ -198,6 +226,18 @@ def outcomes(n: int, runs: dict[str, Run], scenario=None) -> dict:
             o[f"{v}.base_shift_mm"] = float(1e3 * np.hypot(*(r.base[-1, :2] - r.base[0, :2])))
             o[f"{v}.turned_deg"] = abs(_deg(r.joints[-1, 0] - r.joints[0, 0]))
             o[f"{v}.overturned"] = bool(_deg(r.tilt[-1]) > OVERTURNED_TILT_DEG)
+            t_stop = r.events.get("stop", float("nan"))
+            lever = r.window(1.0, t_stop)  # the lever open, after the first second's spin-up
+            o[f"{v}.swing_speed_deg_s"] = (
+                abs(_deg(r.joints[lever, 0][-1] - r.joints[lever, 0][0]) / (r.t[lever][-1] - r.t[lever][0]))
+                if lever.sum() >= 2
+                else float("nan")
+            )
+            o[f"{v}.peak_yaw_rate_deg_s"] = _deg(np.abs(np.gradient(yaw, r.t)).max())
+            i_stop = int(np.searchsorted(r.t, t_stop)) if math.isfinite(t_stop) else len(r.t) - 1
+            o[f"{v}.yaw_at_stop_deg"] = _deg(yaw[min(i_stop, len(r.t) - 1)])
+            late = r.t >= t_stop + 1.0  # the hook's sway rocking the carrier sideways after the stop
+            o[f"{v}.roll_rock_after_stop_deg"] = 0.5 * _deg(np.ptp(r.rpy[late, 0])) if late.any() else float("nan")
         tilts = [o[f"{v}.peak_tilt_deg"] for v in runs]
         o["tilt_spread"] = (max(tilts) - min(tilts)) / max(tilts)
     else:
