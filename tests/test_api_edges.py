@@ -69,6 +69,41 @@ def test_env_arguments_of_the_wrong_kind_are_value_errors_naming_them(kwargs, fi
         CraneEnv(task="recover", version=1, **kwargs)
 
 
+def test_numbers_at_the_edges_of_their_kind_are_refused_or_taken_as_meant():
+    """A finite range whose span overflows, a weight that would make the reward infinite, a
+    version given as a bool or a float: ValueErrors naming the field. A float32 control period
+    is the period it rounds from."""
+    with pytest.raises(ValueError, match="ScenarioRanges.swing"):
+        CraneEnv(task="lift", version=1, ranges={"swing": (-1e308, 1e308)})
+    with pytest.raises(ValueError, match="ScenarioRanges.target_swing"):
+        CraneEnv(task="lift", version=1, ranges={"target_swing": (-1e308, 1e308)})
+    for bad in (1e308, 1e10, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="RewardWeights.effort"):
+            RewardWeights(effort=bad)
+    assert RewardWeights(effort=1e9).effort == 1e9
+    for bad in (True, 1.0, np.bool_(True)):
+        with pytest.raises(ValueError, match="version"):
+            CraneEnv(task="recover", version=bad)
+    assert CraneEnv(task="recover", version=np.int64(1)).version == 1
+    env = CraneEnv(task="recover", version=1, control_period=np.float32(0.1))
+    assert env.frame_skip == CraneEnv(task="recover", version=1).frame_skip == 60
+
+
+def test_ranges_whose_usable_start_poses_are_rare_are_refused_or_always_give_an_episode():
+    """A range whose start poses are rarely usable (hook too low, payload too small) either
+    gives an episode at every seed (the draw keeps drawing: with 50 draws seeds 1, 20, 26 and
+    32 raised at reset after the construction had accepted the range) or is refused at
+    construction, naming the fields to check."""
+    env = CraneEnv(task="recover", version=1, ranges={"elevation_deg": (0.0, 5.0)})
+    for seed in (1, 20, 26, 32):
+        env.reset(seed=seed)
+        sc = env.scenario
+        assert sc.payload > 100.0 and env.sampler.nominal_hook(sc.swing, sc.elevation, sc.telescope, sc.rope)[2] > 1.0
+    for ranges in ({"load_fraction": (0.003, 0.003)}, {"elevation_deg": (0.0, 1.0)}):
+        with pytest.raises(ValueError, match="load_fraction, max_payload"):
+            CraneEnv(task="recover", version=1, ranges=ranges)
+
+
 def test_a_release_lever_is_refused_where_the_task_has_no_release_cost():
     """Lift's reward has no release term: a release lever there would drop the load for free."""
     with pytest.raises(ValueError, match="release_action is a Recover option"):
@@ -91,8 +126,11 @@ def test_actions_of_the_wrong_shape_or_kind_and_huge_levers():
     for bad in (np.zeros((1, 4)), np.zeros((4, 1)), 0.5, [0.0, 0.0, 0.0]):
         with pytest.raises(ValueError, match=r"shape \(4,\)"):
             env.step(bad)
-    with pytest.raises(ValueError, match="4 numbers"):
-        env.step({"a": 1})
+    # a dict, strings and complex numbers (whose imaginary part, even an infinite one, a float
+    # conversion would drop with a warning) are not levers
+    for bad in ({"a": 1}, ["1", "0", "0", "0"], np.array([1j, 0, 0, 0]), np.array([complex(1, np.inf), 0, 0, 0])):
+        with pytest.raises(ValueError, match="4 real numbers"):
+            env.step(bad)
     twin = gym.make("CraneLift-v1").unwrapped
     twin.reset(seed=0)
     # finite levers so large that their sum would overflow are levers at full travel
@@ -101,6 +139,9 @@ def test_actions_of_the_wrong_shape_or_kind_and_huge_levers():
     assert np.array_equal(o1, o2) and r1 == r2
     with pytest.raises(ValueError, match="finite"):
         env.step(np.array([1e308, np.nan, 0.0, 0.0]))
+    t = env.sim.t
+    env.step(np.array([0, 0, 0, 0], dtype=object))  # real numbers as objects are levers
+    assert env.sim.t > t
 
 
 def test_reset_options_are_checked_and_a_refused_scenario_leaves_no_half_reset_episode():

@@ -245,6 +245,41 @@ def test_a_bad_action_raises_before_any_env_moves(face):
     venv.close()
 
 
+def test_a_step_with_an_env_never_reset_raises_before_any_env_moves():
+    """Env 1 never reset: the step raises before env 0 drops its load (the release a begun step
+    makes would then go uncharged)."""
+    venv = gym.make_vec("CraneRecover-v1", num_envs=2, n_threads=2)
+    venv.reset(seed=0, options={"reset_mask": np.array([True, False])})
+    payload, t = venv.envs[0].sim.payload, venv.envs[0].sim.t
+    with pytest.raises(RuntimeError, match="env 1 was never reset"):
+        venv.step(np.array([[0, 0, 0, 0, 1.0], [0, 0, 0, 0, -1.0]]))
+    assert venv.envs[0].sim.payload == payload > 0.0 and venv.envs[0].sim.t == t
+    venv.close()
+
+
+@pytest.mark.parametrize("face", ["gymnasium", "sb3"])
+def test_a_closed_vector_env_refuses_to_step_or_reset(face):
+    from gymnasium.error import ClosedEnvironmentError
+
+    if face == "gymnasium":
+        venv = CraneVectorEnv("CraneRecover-v1", num_envs=2, n_threads=2)
+        venv.reset(seed=0)
+        venv.close()
+        with pytest.raises(ClosedEnvironmentError):
+            venv.step(np.zeros((2, 5)))
+        with pytest.raises(ClosedEnvironmentError):
+            venv.reset(seed=0)
+    else:
+        venv = CraneSB3VecEnv("CraneRecover-v1", num_envs=2, n_threads=2)
+        venv.reset()
+        venv.close()
+        with pytest.raises(ClosedEnvironmentError):
+            venv.step(np.zeros((2, 5)))
+        with pytest.raises(ClosedEnvironmentError):
+            venv.reset()
+    venv.close()  # closing twice is fine
+
+
 @pytest.mark.parametrize("n, where", [(3, "physics"), (3, "finish"), (2, "physics")])
 def test_an_error_in_one_envs_step_is_raised_only_after_every_thread_has_stopped(n, where):
     """An exception in one env's job (its physics, or its observation and reward) reaches the

@@ -257,7 +257,7 @@ class CraneEnv(gym.Env):
         self.physics_dt = self.sim.dt
         period = check_number("control_period", control_period)
         frames = round(period / self.physics_dt) if math.isfinite(period) and 0.0 < period <= 60.0 else 0
-        if frames < 1 or abs(frames * self.physics_dt - period) > 1e-9:
+        if frames < 1 or abs(frames * self.physics_dt - period) > 1e-6 * period:  # a float32 0.1 is 0.1
             raise ValueError(
                 f"control_period must be a positive multiple of the physics step {self.physics_dt} s, "
                 f"at most 60 s, got {control_period!r}"
@@ -419,9 +419,12 @@ class CraneEnv(gym.Env):
         is to run: False after a simulator failure). The vector env runs the physics of many
         envs between this and :meth:`_finish_step`."""
         try:
-            a = np.asarray(action, dtype=np.float64)
+            a = np.asarray(action)
+            if a.dtype.kind not in "biufO":  # complex (its imaginary part would be dropped), strings
+                raise TypeError
+            a = a.astype(np.float64, copy=False)  # objects: real numbers only (a complex one raises)
         except (TypeError, ValueError):
-            raise ValueError(f"action must be {self.action_space.shape[0]} numbers, got {action!r}") from None
+            raise ValueError(f"action must be {self.action_space.shape[0]} real numbers, got {action!r}") from None
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
         if not np.isfinite(a).all():

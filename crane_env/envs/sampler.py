@@ -33,10 +33,16 @@ class ScenarioSampler:
     cent under the rigid hand balance of a load-moment chart (``compliant=False``), so a fraction
     under 1 starts settled on level ground; the site slope, drawn afterwards, is not in it."""
 
-    #: start poses drawn before the ranges are declared unusable
-    MAX_DRAWS = 50
+    #: start poses drawn in one ``sample`` before it gives up (ValueError). With the probe's
+    #: ``MIN_USABLE_SHARE`` a reset gives up with a chance under (1 - 0.02) ** 2000 = 3e-18. (Up
+    #: to 50 draws every scenario is the one the earlier limit of 50 drew: the limit only
+    #: decides where a draw ends that used to raise.)
+    MAX_DRAWS = 2000
+    #: ranges whose start poses are usable in fewer of the probe's draws are refused
+    MIN_USABLE_SHARE = 0.02
 
     def __init__(self, base_model: CraneModel, ranges: ScenarioRanges, task, sim: Simulator):
+        self.last_draws = 0  # start poses the last ``sample`` drew
         self.base_model = base_model
         self.ranges = ranges
         self.task = task
@@ -54,10 +60,21 @@ class ScenarioSampler:
     def probe(self) -> None:
         """Refuse ranges that cannot give episodes, at construction: ``PROBE_DRAWS`` scenarios
         drawn with a fixed seed (not the env's generator: the env's draws are unchanged), the
-        first set up on the simulator. ValueError naming the ranges' fields otherwise."""
+        first set up on the simulator, and the share of start poses usable in those draws at
+        least ``MIN_USABLE_SHARE`` (so that every reset finds one within ``MAX_DRAWS``).
+        ValueError naming the ranges' fields otherwise."""
         rng = np.random.default_rng(self.PROBE_SEED)
         try:
-            scenarios = [self.sample(rng) for _ in range(self.PROBE_DRAWS)]
+            draws = 0
+            scenarios = []
+            for _ in range(self.PROBE_DRAWS):
+                scenarios.append(self.sample(rng))
+                draws += self.last_draws
+            if self.PROBE_DRAWS / draws < self.MIN_USABLE_SHARE:
+                raise ValueError(
+                    f"only {self.PROBE_DRAWS} of {draws} start poses drawn were usable (at least "
+                    f"{self.MIN_USABLE_SHARE:.0%} needed, so that every reset finds one): {self._unusable_hint()}"
+                )
             sc = scenarios[0]
             self.sim.set_model(self.model_for(sc))
             self.sim.reset(
@@ -74,7 +91,9 @@ class ScenarioSampler:
         sim.set_model(self.base_model)  # draws must not depend on the previous episode
         extra: dict = {}
         found = False
+        self.last_draws = 0
         for _ in range(self.MAX_DRAWS):
+            self.last_draws += 1
             swing = uniform(rng, r.swing)
             elev = math.radians(uniform(rng, r.elevation_deg))
             tel = uniform(rng, r.telescope)
@@ -87,12 +106,7 @@ class ScenarioSampler:
                 found = True
                 break
         if not found:
-            raise ValueError(
-                f"no usable start pose in {self.MAX_DRAWS} draws from these ScenarioRanges (hook at least "
-                f"{MIN_HOOK_HEIGHT} m above the ground, payload over {MIN_PAYLOAD} kg"
-                f"{', a reachable target' if task.name == 'lift' else ''}): check elevation_deg, telescope, "
-                f"rope, load_fraction, max_payload and the target ranges; got {r}"
-            )
+            raise ValueError(f"no usable start pose in {self.MAX_DRAWS} draws: {self._unusable_hint()}")
         levels = list(r.friction)
         level = levels[int(rng.integers(len(levels)))]
         friction = (FRICTION_LEVELS[level],) * N_SUPPORTS
@@ -132,6 +146,14 @@ class ScenarioSampler:
         if failing:
             sc = replace(sc, failure_support=self.loaded_outrigger(sc))
         return sc
+
+    def _unusable_hint(self) -> str:
+        return (
+            f"a usable start pose has the hook at least {MIN_HOOK_HEIGHT} m above the ground and a payload over "
+            f"{MIN_PAYLOAD} kg{', and a reachable target' if self.task.name == 'lift' else ''}: check "
+            f"elevation_deg, telescope, rope, load_fraction, max_payload and the target ranges of these "
+            f"ScenarioRanges; got {self.ranges}"
+        )
 
     def loaded_outrigger(self, sc: Scenario) -> int:
         """The outrigger carrying the most load in the scenario's start pose (its failure is

@@ -26,7 +26,7 @@ def _pair(owner: str, name: str, v, lo_bound=-math.inf, hi_bound=math.inf) -> tu
     if isinstance(v, (str, bytes)) or not hasattr(v, "__len__") or len(v) != 2:
         raise ValueError(f"{owner}.{name} must be a finite (low, high) pair with low <= high, got {v!r}")
     a = tuple(check_number(f"{owner}.{name}", x) for x in v)
-    if not all(math.isfinite(x) for x in a) or a[0] > a[1]:
+    if not all(math.isfinite(x) for x in a) or a[0] > a[1] or not math.isfinite(a[1] - a[0]):
         raise ValueError(f"{owner}.{name} must be a finite (low, high) pair with low <= high, got {v!r}")
     if a[0] < lo_bound or a[1] > hi_bound:
         raise ValueError(f"{owner}.{name} must lie within [{lo_bound}, {hi_bound}], got {v!r}")
@@ -229,6 +229,11 @@ class LiftScenario(Scenario):
             raise ValueError(f"LiftScenario.target must be 3 finite coordinates (m), got {t!r}")
 
 
+#: the largest reward weight (and margin threshold): every term of a step then stays far from
+#: overflowing a float (an effort weight of 1e308 made the reward -inf)
+MAX_WEIGHT = 1e9
+
+
 @dataclass(frozen=True)
 class RewardWeights:
     """Weights of the reward terms (all reported in ``info`` as ``reward_<name>``)."""
@@ -247,8 +252,9 @@ class RewardWeights:
     def __post_init__(self):
         for f in fields(self):
             v = check_number(f"RewardWeights.{f.name}", getattr(self, f.name))
-            if not math.isfinite(v) or v < 0:
-                raise ValueError(f"RewardWeights.{f.name} must be finite and >= 0, got {getattr(self, f.name)!r}")
+            if not (0.0 <= v <= MAX_WEIGHT):
+                got = getattr(self, f.name)
+                raise ValueError(f"RewardWeights.{f.name} must be in [0, {MAX_WEIGHT:g}], got {got!r}")
             object.__setattr__(self, f.name, v)
 
     @classmethod

@@ -38,6 +38,7 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
+from gymnasium.error import ClosedEnvironmentError
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
@@ -96,7 +97,14 @@ class _BatchCore:
         self.elapsed = np.zeros(n, dtype=np.int64)
         self.first = self.envs[0]
 
+    closed = False
+
+    def _check_open(self) -> None:
+        if self.closed:
+            raise ClosedEnvironmentError("the batched env is closed: make a new one")
+
     def reset_one(self, i: int, seed: int | None, options: dict | None):
+        self._check_open()
         self.elapsed[i] = 0
         return self.envs[i].reset(seed=seed, options=options)
 
@@ -153,6 +161,10 @@ class _BatchCore:
         observation, reward and info run as one job on the threads (:meth:`run_jobs`).
         ``after(i, result)``, if given, runs in the same job on its result (a reset on done);
         ``extra`` jobs (resets) run on the threads beside them, their results first."""
+        self._check_open()
+        for i in idx:  # every env ready before any moves (a begun step may already drop a load)
+            if self.envs[i].scenario is None:
+                raise RuntimeError(f"env {i} was never reset: call reset() before step()")
         pre = [self.envs[i]._begin_step(actions[k]) for k, i in enumerate(idx)]
 
         def physics(k: int, i: int) -> None:
@@ -183,6 +195,7 @@ class _BatchCore:
         return self.run_jobs(extra + [functools.partial(job, k, i) for k, i in enumerate(idx)])
 
     def close(self) -> None:
+        self.closed = True
         if self._pool is not None:
             self._pool.shutdown(wait=True)
             self._pool = None

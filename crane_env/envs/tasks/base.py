@@ -127,7 +127,7 @@ class Task:
 def check_version(version: int, difficulty: str) -> None:
     """ValueError unless ``version`` is one of ``VERSIONS`` and ``difficulty`` one of
     ``DIFFICULTIES`` (v0 knows only "standard")."""
-    if version not in VERSIONS:
+    if isinstance(version, (bool, np.bool_)) or not isinstance(version, (int, np.integer)) or version not in VERSIONS:
         raise ValueError(f"version must be one of {VERSIONS}, got {version!r}")
     if difficulty not in DIFFICULTIES or (version == 0 and difficulty != "standard"):
         allowed = DIFFICULTIES if version else ("standard",)
