@@ -124,7 +124,11 @@ class CraneEnv(gym.Env):
     ## Starting State
     A settled crane (static equilibrium: support deflections, rope plumb, chamber pressures
     holding the loads) in the episode's scenario: payload as a share of the pose's static
-    tipping payload, friction from the paper's three levels, a small site slope, and (Recover,
+    tipping payload on level ground, friction from the paper's three levels, a small site slope
+    (drawn after the payload, so a payload near the limit may not stand on it: then the crane
+    starts where the settle ended, ``sim.settled`` False, and may tip with no ground failure:
+    13 of CraneRecover-v1's seeds 0-299, 35 on "hard", 8 of the 200 held-out seeds from 20000,
+    none of Lift's; ``python benchmarks/check_starts.py [--replay]``), and (Recover,
     most episodes) a valve already open: that start motion runs for ``PREROLL`` = 0.5 s before
     the first observation, so the spools (which follow the levers, x_sp = 0.1 u at rest) and
     the joint rates show it; an action equal to the observed spool positions keeps the levers
@@ -160,7 +164,9 @@ class CraneEnv(gym.Env):
     ``version`` (0 or 1: the ids' suffix sets it), ``difficulty`` (v1: "easy", "standard",
     "hard", named sets of ``ScenarioRanges``; ``ranges`` given as a dict applies over them).
     Ranges whose draws cannot give an episode are refused at construction (ValueError naming
-    the fields to check).
+    the fields to check), and so are ranges whose start poses are usable (hook 1 m above the
+    ground, payload over 100 kg, Lift: a reachable target) in under 2 % of a fixed-seed probe's
+    draws; a reset draws up to 2,000 start poses. Reward weights lie in [0, 1e9].
 
     ## Version History
     - v1 (issue 14; the physics of issue 13): the task changed, not the physics, which v0 runs
