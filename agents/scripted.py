@@ -814,7 +814,9 @@ class TiltGuard(_Limiter):
     1.0 / 1.7 / 2.0 % overturns and 85.3 / 89.3 / 91.3 / 92.3 % success; at 5 deg, stopping gave
     2.3 %, boom up with telescope in 2.7 %, and that with lowering 2.0 %, each at 91.3 %. The
     trade-off is the guard's: the tilt does not tell a failing support from a lift that rocks the
-    crane and settles (successful lifts of lift-sequenced rock the base by up to 8 deg).
+    crane and settles (successful lifts of lift-sequenced rock the base by up to 11.6 deg on the
+    seeds above, 4 of its 281 successes past 8 deg: their ``peak_tilt_deg`` in that command's
+    ``episodes.csv``).
     """
 
     def __init__(
