@@ -274,7 +274,7 @@ def lockstep_physics(n_controls: int, repeats: int, num_sims: int = 8, seed: int
     from crane_env.envs.vector import _BatchCore
 
     start, fs, volts = _physics_start(num_sims, n_controls, seed)
-    core = _BatchCore(ENV_ID, num_sims, 2, None)
+    core = _BatchCore(ENV_ID, 2, 2, None)  # its scheduler only: the jobs step the simulators above
     try:
 
         def run(threads: int):

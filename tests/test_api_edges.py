@@ -99,9 +99,20 @@ def test_ranges_whose_usable_start_poses_are_rare_are_refused_or_always_give_an_
         env.reset(seed=seed)
         sc = env.scenario
         assert sc.payload > 100.0 and env.sampler.nominal_hook(sc.swing, sc.elevation, sc.telescope, sc.rope)[2] > 1.0
-    for ranges in ({"load_fraction": (0.003, 0.003)}, {"elevation_deg": (0.0, 1.0)}):
-        with pytest.raises(ValueError, match="load_fraction, max_payload"):
+    # the probe draws at most 400 poses for its 8 scenarios (a share under 2 % otherwise): a
+    # usable pose in 8 of 2,521 (a share of 0.3 %), in none
+    for ranges, why in (
+        ({"load_fraction": (0.003, 0.003)}, r"only [0-7] of 400 start poses drawn were usable"),
+        ({"elevation_deg": (0.0, 1.0)}, "only 0 of 400 start poses drawn were usable"),
+    ):
+        with pytest.raises(ValueError, match=why) as err:
             CraneEnv(task="recover", version=1, ranges=ranges)
+        assert "load_fraction, max_payload" in str(err.value)
+    # a reset that finds none in its limit (2,000 draws) says so, naming the fields: a boom
+    # level with the long rope never hangs the hook 1 m above the ground
+    env.sampler.ranges = dataclasses.replace(env.sampler.ranges, elevation_deg=(0.0, 0.0), rope=(8.0, 8.0))
+    with pytest.raises(ValueError, match="no usable start pose in 2000 draws.*load_fraction, max_payload"):
+        env.sampler.sample(np.random.default_rng(0))
 
 
 def test_a_release_lever_is_refused_where_the_task_has_no_release_cost():
@@ -128,7 +139,14 @@ def test_actions_of_the_wrong_shape_or_kind_and_huge_levers():
             env.step(bad)
     # a dict, strings and complex numbers (whose imaginary part, even an infinite one, a float
     # conversion would drop with a warning) are not levers
-    for bad in ({"a": 1}, ["1", "0", "0", "0"], np.array([1j, 0, 0, 0]), np.array([complex(1, np.inf), 0, 0, 0])):
+    for bad in (
+        {"a": 1},
+        ["1", "0", "0", "0"],
+        np.array([1j, 0, 0, 0]),
+        np.array([complex(1, np.inf), 0, 0, 0]),
+        np.array([np.complex128(1 + 2j), 0, 0, 0], dtype=object),
+        np.array(["1", 0, 0, 0], dtype=object),
+    ):
         with pytest.raises(ValueError, match="4 real numbers"):
             env.step(bad)
     twin = gym.make("CraneLift-v1").unwrapped
@@ -259,3 +277,14 @@ def test_the_batched_vector_env_renders_its_sub_envs():
     plain = CraneVectorEnv("CraneLift-v1", num_envs=2, n_threads=1)
     assert plain.render_mode is None and plain.render() is None
     plain.close()
+
+
+def test_check_starts_finds_a_start_the_slope_unsettles_and_it_settles_level(benchmark_script, capsys):
+    """``benchmarks/check_starts.py`` (the env docstring's unsettled-start figures): seed 38 of
+    CraneRecover-v1 "standard" starts unsettled on its slope, settles with the slope set to 0,
+    and overturns with no ground failure and the valves closed; seed 39 settles."""
+    mod = benchmark_script("check_starts")
+    assert mod.unsettled("CraneRecover-v1", "standard", range(38, 40)) == [38]
+    assert mod.replay("CraneRecover-v1", "standard", 38) == (True, True)
+    assert mod.main(["--ids", "CraneRecover-v1", "--difficulties", "easy", "--episodes", "2"]) == 0
+    assert "CraneRecover-v1 easy: 0 of 2 starts unsettled (seeds 0-1)" in capsys.readouterr().out

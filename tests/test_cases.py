@@ -80,7 +80,7 @@ def test_case1_the_support_sequence_and_the_supports_at_rest_after_the_drop():
     carried = sum(o[f"B.final_force_kN_{lab}"] for lab in r.labels) * 1e3
     g = reference().gravity.g  # no slope in case 1
     expected = r.weight - (r.payload[0] - r.payload[-1]) * g
-    assert carried == pytest.approx(expected, rel=0.01), (carried, expected)
+    assert carried == pytest.approx(expected, rel=0.002), (carried, expected)
     assert o["B.final_force_kN_f"] < o["B.final_force_kN_b"] < o["B.final_force_kN_e"] < o["B.final_force_kN_c"], o
     assert o["B.final_force_kN_a"] == 0.0 and o["B.final_force_kN_d"] == 0.0
 
@@ -139,7 +139,7 @@ def _bristle_yaw_deg(mu_s: float) -> float:
 
 def test_case4_lower_wheel_friction_skids_the_carrier_more_with_the_same_tilt():
     """Low friction: a gross skid (1.95 deg with the 6.5 V lever on the 2.8 m track, a slide of
-    some 13 cm at the wheels, kept after the stop); high friction holds within its bristles
+    12.5 cm of turn at the wheels, kept after the stop); high friction holds within its bristles
     (0.035 deg); medium between (1.07 deg)."""
     runs, o = _case(4)
     skid = [o[f"{v}.yaw_skid_deg"] for v in FRICTIONS]  # high, medium, low

@@ -70,7 +70,8 @@ class GroundFailureCase:
     payload: float = 5000.0  # kg [paper]
     # [calibrated] the paper's "boom reach is 14 m" is read as the boom length q9 = 14 m: a 14 m
     # load *radius* is beyond this model's static tipping limit with 5 t over the front-left
-    # (about 4,650 kg), so the crane would tip before any failure.
+    # (4,622 kg, the compliant limit; 4,650 kg by the rigid moment balance: docs/case-studies.md
+    # has the command), so the crane would tip before any failure.
     telescope: float = 14.0  # m, q9
     # [calibrated] load radius from the swing axis (elevation 52.7 deg, ``elevation_on``):
     # the middle of the range (8 - 12 m) in which both of the paper's outcomes come out; at
@@ -81,7 +82,8 @@ class GroundFailureCase:
     swing_deg: float = -135.0
     failure_time: float = 4.0  # s [paper: t ~ 4 s]
     # [assumed, the reference sheet's Weibull failure] the pad sinks 0.4 m and then holds again:
-    # it reaches the bottom of the failed ground at about 13 deg of tilt. That is what lets the
+    # it reaches the bottom of the failed ground at 12.8 deg of tilt (``outcomes``'
+    # ``A.pad_a_regains_tilt_deg``). That is what lets the
     # drop at 15 deg save the crane: with a bottomless failure (depth >= 1 m) the empty crane,
     # boom still out over the front-left, is itself past its tipping angle about e-c (~15 deg)
     # and overturns even after the drop.
@@ -210,12 +212,13 @@ class WheelFrictionCase:
     rope: float = 1.0  # m [calibrated: the shortest rope, least sway over the side]
     start_swing_deg: float = 0.0  # over the rear, slewing counter-clockwise to the front
     turn_deg: float = 180.0  # [paper: about 180 deg]
-    # [calibrated] a step of the lever to 6.5 V (about 20 deg/s, within the speeds of the
-    # paper's case 3) and back to neutral at 180 deg: the abrupt stop over the front brakes the
-    # superstructure hard, and its reaction torque slides the carrier round at
-    # medium and low friction (the skid comes at the stop; the start, over the rear, adds
-    # -0.1 deg). On the 2.8 m track (``model.WHEEL_HALF_TRACK``) the pose stands up to 7 V and
-    # overturns over the side at 7.5 V. Yaw skid high / medium / low (deg): 0.016 / 0.061 /
+    # [calibrated] a step of the lever to 6.5 V (20.9 deg/s, ``swing_speed_deg_s``, within the
+    # speeds of the paper's case 3) and back to neutral at 180 deg: the abrupt stop over the
+    # front brakes the superstructure hard, and its reaction torque slides the carrier round at
+    # medium and low friction (the skid comes at the stop; the start, over the rear, adds -0.04
+    # / -0.14 deg at medium / low friction, ``yaw_at_stop_deg``). On the 2.8 m track
+    # (``model.WHEEL_HALF_TRACK``) the pose stands up to 7 V and overturns over the side at
+    # 7.5 V. Yaw skid high / medium / low (deg): 0.016 / 0.061 /
     # 0.167 at 4.5 V, 0.021 / 0.29 / 0.57 at 5.5 V, 0.031 / 0.65 / 1.22 at 6 V, 0.035 / 1.07 /
     # 1.95 at 6.5 V, 0.043 / 1.51 / 3.07 at 7 V (peak tilts then part by 7 %, against under 1 %
     # at 6.5 V).

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from typing import Any
 
 import gymnasium as gym
@@ -127,8 +128,10 @@ class CraneEnv(gym.Env):
     tipping payload on level ground, friction from the paper's three levels, a small site slope
     (drawn after the payload, so a payload near the limit may not stand on it: then the crane
     starts where the settle ended, ``sim.settled`` False, and may tip with no ground failure:
-    13 of CraneRecover-v1's seeds 0-299, 35 on "hard", 8 of the 200 held-out seeds from 20000,
-    none of Lift's; ``python benchmarks/check_starts.py [--replay]``), and (Recover,
+    of CraneRecover-v1's seeds 0-299, 13 on "standard", 35 on "hard", none on "easy", and none
+    of CraneLift-v1's, ``python benchmarks/check_starts.py [--replay]``; 8 of the 200 held-out
+    seeds 20000-20199, ``--ids CraneRecover-v1 --difficulties standard --episodes 200 --seed0
+    20000``), and (Recover,
     most episodes) a valve already open: that start motion runs for ``PREROLL`` = 0.5 s before
     the first observation, so the spools (which follow the levers, x_sp = 0.1 u at rest) and
     the joint rates show it; an action equal to the observed spool positions keeps the levers
@@ -428,7 +431,9 @@ class CraneEnv(gym.Env):
             a = np.asarray(action)
             if a.dtype.kind not in "biufO":  # complex (its imaginary part would be dropped), strings
                 raise TypeError
-            a = a.astype(np.float64, copy=False)  # objects: real numbers only (a complex one raises)
+            if a.dtype.kind == "O" and not all(isinstance(x, numbers.Real) for x in a.flat):
+                raise TypeError  # objects: real numbers only (not strings, complex numbers, None)
+            a = a.astype(np.float64, copy=False)
         except (TypeError, ValueError):
             raise ValueError(f"action must be {self.action_space.shape[0]} real numbers, got {action!r}") from None
         if a.shape != self.action_space.shape:

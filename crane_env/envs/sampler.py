@@ -22,6 +22,10 @@ MIN_PAYLOAD = 100.0
 PREROLL = 0.5
 
 
+class NoUsablePose(ValueError):
+    """No start pose of the ranges was usable within a draw's limit."""
+
+
 class ScenarioSampler:
     """Draws scenarios for one task from ``ranges`` on ``base_model``, with the env's simulator
     (static limits and nominal poses are evaluated on it; its state is overwritten).
@@ -33,10 +37,11 @@ class ScenarioSampler:
     cent under the rigid hand balance of a load-moment chart (``compliant=False``), so a fraction
     under 1 starts settled on level ground; the site slope, drawn afterwards, is not in it."""
 
-    #: start poses drawn in one ``sample`` before it gives up (ValueError). With the probe's
-    #: ``MIN_USABLE_SHARE`` a reset gives up with a chance under (1 - 0.02) ** 2000 = 3e-18. (Up
-    #: to 50 draws every scenario is the one the earlier limit of 50 drew: the limit only
-    #: decides where a draw ends that used to raise.)
+    #: start poses drawn in one ``sample`` before it gives up (ValueError). Where the ranges'
+    #: true usable share is at least the probe's ``MIN_USABLE_SHARE``, a reset gives up with a
+    #: chance under (1 - 0.02) ** 2000 = 3e-18 (a share the probe's 8 draws overestimate is
+    #: rarely much lower). Up to 50 draws every scenario is the one the earlier limit of 50 drew:
+    #: the limit only decides where a draw ends that used to raise.
     MAX_DRAWS = 2000
     #: ranges whose start poses are usable in fewer of the probe's draws are refused
     MIN_USABLE_SHARE = 0.02
@@ -64,16 +69,22 @@ class ScenarioSampler:
         least ``MIN_USABLE_SHARE`` (so that every reset finds one within ``MAX_DRAWS``).
         ValueError naming the ranges' fields otherwise."""
         rng = np.random.default_rng(self.PROBE_SEED)
+        budget = round(self.PROBE_DRAWS / self.MIN_USABLE_SHARE)  # 400: more is a share under 2 %
         try:
             draws = 0
             scenarios = []
             for _ in range(self.PROBE_DRAWS):
-                scenarios.append(self.sample(rng))
+                try:
+                    scenarios.append(self.sample(rng, max_draws=budget - draws))
+                except NoUsablePose:  # the budget is spent: the share is under MIN_USABLE_SHARE
+                    draws += self.last_draws
+                    break
                 draws += self.last_draws
-            if self.PROBE_DRAWS / draws < self.MIN_USABLE_SHARE:
+            if len(scenarios) < self.PROBE_DRAWS or self.PROBE_DRAWS / draws < self.MIN_USABLE_SHARE:
                 raise ValueError(
-                    f"only {self.PROBE_DRAWS} of {draws} start poses drawn were usable (at least "
-                    f"{self.MIN_USABLE_SHARE:.0%} needed, so that every reset finds one): {self._unusable_hint()}"
+                    f"only {len(scenarios)} of {draws} start poses drawn were usable (at least "
+                    f"{100 * self.MIN_USABLE_SHARE:.0f} % needed, so that every reset finds one): "
+                    f"{self._unusable_hint()}"
                 )
             sc = scenarios[0]
             self.sim.set_model(self.model_for(sc))
@@ -85,14 +96,16 @@ class ScenarioSampler:
         if not np.all(np.isfinite(self.sim.measures)):
             raise ValueError(f"these ScenarioRanges give a start that is not finite: {self.ranges}")
 
-    def sample(self, rng: np.random.Generator) -> Scenario:
-        """One episode's scenario (every draw from ``rng``)."""
+    def sample(self, rng: np.random.Generator, max_draws: int | None = None) -> Scenario:
+        """One episode's scenario (every draw from ``rng``), from at most ``max_draws`` start
+        poses (default ``MAX_DRAWS``; the probe's budget is smaller)."""
         r, sim, task = self.ranges, self.sim, self.task
         sim.set_model(self.base_model)  # draws must not depend on the previous episode
         extra: dict = {}
         found = False
         self.last_draws = 0
-        for _ in range(self.MAX_DRAWS):
+        n_max = self.MAX_DRAWS if max_draws is None else max(1, min(max_draws, self.MAX_DRAWS))
+        for _ in range(n_max):
             self.last_draws += 1
             swing = uniform(rng, r.swing)
             elev = math.radians(uniform(rng, r.elevation_deg))
@@ -106,7 +119,7 @@ class ScenarioSampler:
                 found = True
                 break
         if not found:
-            raise ValueError(f"no usable start pose in {self.MAX_DRAWS} draws: {self._unusable_hint()}")
+            raise NoUsablePose(f"no usable start pose in {n_max} draws: {self._unusable_hint()}")
         levels = list(r.friction)
         level = levels[int(rng.integers(len(levels)))]
         friction = (FRICTION_LEVELS[level],) * N_SUPPORTS

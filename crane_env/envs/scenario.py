@@ -254,7 +254,7 @@ class RewardWeights:
             v = check_number(f"RewardWeights.{f.name}", getattr(self, f.name))
             if not (0.0 <= v <= MAX_WEIGHT):
                 got = getattr(self, f.name)
-                raise ValueError(f"RewardWeights.{f.name} must be in [0, {MAX_WEIGHT:g}], got {got!r}")
+                raise ValueError(f"RewardWeights.{f.name} must be in [0, 1e9], got {got!r}")
             object.__setattr__(self, f.name, v)
 
     @classmethod

@@ -96,8 +96,7 @@ class _BatchCore:
         self._pool = ThreadPoolExecutor(self.n_threads - 1) if self.n_threads > 1 else None
         self.elapsed = np.zeros(n, dtype=np.int64)
         self.first = self.envs[0]
-
-    closed = False
+        self.closed = False
 
     def _check_open(self) -> None:
         if self.closed:
