@@ -16,6 +16,7 @@ from crane_env.cases.scenarios import (
     FRICTIONS,
     OVERTURNED_TILT_DEG,
     TIP_EDGE_TILT_DEG,
+    GroundFailureCase,
     Run,
     SlewCase,
     run_case3,
@@ -130,17 +131,18 @@ def mean_swing_speed(run: Run, sc: SlewCase | None = None) -> float:
     return abs(_deg(q7[-1] - q7[0]) / (run.t[m][-1] - run.t[m][0]))
 
 
-def _tip_edge_from_deg(run: Run, sc, edge: str) -> float:
+def _tip_edge_from_deg(run: Run, sc: GroundFailureCase, edge: str) -> float:
     """Case 1: the tilt (deg) at the first record after the failure at which only the supports
     of the tipping edge ``edge`` carry any load (nan if they never carry alone)."""
-    after = np.flatnonzero(run.t >= sc.failure_time)
-    for i in after:
-        if edge != "-" and set(run.loaded_at(int(i))) == set(edge):
+    if edge == "-":
+        return float("nan")
+    for i in np.flatnonzero(run.t >= sc.failure_time):
+        if set(run.loaded_at(int(i))) == set(edge):
             return _deg(run.tilt[i])
     return float("nan")
 
 
-def _regains_tilt_deg(run: Run, sc, k: int) -> float:
+def _regains_tilt_deg(run: Run, sc: GroundFailureCase, k: int) -> float:
     """Case 1: the tilt (deg) at which support ``k`` (0: the outrigger a over the failing
     ground), unloaded after the failure, first carries load again: the pad reaching the bottom
     of the failed ground (nan if it does not)."""
