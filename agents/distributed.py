@@ -258,7 +258,7 @@ def add_train_arguments(p) -> None:
         choices=("sb3", "rllib"),
         help="rllib: PPO on RLlib's env runners (agents.rllib_engine)",
     )
-    p.add_argument("--env-runners", type=int, default=2, help="--engine rllib: remote env runners (Ray actors)")
+    p.add_argument("--env-runners", type=int, default=None, help="--engine rllib: remote env runners (Ray actors; 2)")
     p.add_argument(
         "--ray",
         default=None,

@@ -533,7 +533,7 @@ def evaluate(args: argparse.Namespace) -> dict:
         from agents.distributed import require_ray
 
         require_ray("--ray")
-    policies = parse_policies(args.policies or default_policies(env_id), args.which)
+    policies = parse_policies(default_policies(env_id) if args.policies is None else args.policies, args.which)
     env_kwargs = _env_kwargs_for(args, policies, env_id)
     env = check_env_kwargs(env_id, env_kwargs)
     # every policy loaded once here, in the env as evaluated: its own error, warnings said once

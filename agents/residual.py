@@ -39,8 +39,9 @@ def check_residual(residual: Any) -> dict[str, Any] | None:
     if not isinstance(residual, dict) or "base" not in residual:
         raise ValueError(f"residual must be a scripted operator's name or {{base: name, scale: s}}, got {residual!r}")
     base = str(residual["base"])
-    if base not in POLICY_NAMES:
-        raise ValueError(f"residual base must be a scripted operator ({', '.join(POLICY_NAMES)}), got {base!r}")
+    operators = [n for n in POLICY_NAMES if n != "oracle"]  # the oracle plays back a scenario's search
+    if base not in operators:
+        raise ValueError(f"residual base must be a scripted operator ({', '.join(operators)}), got {base!r}")
     scale = float(residual.get("scale", 0.5))
     if not (math.isfinite(scale) and 0.0 < scale <= 2.0):
         raise ValueError(f"residual scale must be in (0, 2], got {residual.get('scale')!r}")

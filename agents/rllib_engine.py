@@ -179,7 +179,8 @@ def prepare_rllib(args) -> dict[str, Any]:
         raise ValueError("--engine rllib does not warm-start from --demos (use the SB3 engine)")
     if args.resume is not None:
         raise ValueError("--engine rllib has no --resume yet: restore a checkpoint/ with Algorithm.from_checkpoint")
-    runners = int(getattr(args, "env_runners", 2))
+    runners = getattr(args, "env_runners", None)
+    runners = 2 if runners is None else int(runners)
     if runners < 0:
         raise ValueError(f"--env-runners must be >= 0, got {runners}")
     per_runner = training._positive_int("--n-envs", args.n_envs) if args.n_envs is not None else 1

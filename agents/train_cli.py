@@ -42,7 +42,7 @@ _NON_ALGO_KEYS = (
 #: constructor arguments train.py sets itself
 _SET_BY_TRAIN = ("env", "seed", "device", "tensorboard_log", "verbose", "action_noise", "_init_setup_model")
 #: env kwargs that the env id or train.py decide
-_ENV_KWARGS_FIXED = ("task", "render_mode")
+_ENV_KWARGS_FIXED = ("task", "version", "render_mode")
 #: the signals that stop a training cleanly
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 #: name of the statistics file saved with the best model
@@ -220,6 +220,8 @@ def check_hyperparams(algo: str, hp: dict[str, Any]) -> None:
         ann = params[k].annotation
         if not _matches(v, ann):
             raise ValueError(f"hyperparameter {k}: expected {_type_name(ann)}, got {v!r} ({type(v).__name__})")
+        if k in _HP_RANGES and not _HP_RANGES[k][0](v):
+            raise ValueError(f"hyperparameter {k} must be {_HP_RANGES[k][1]}, got {v!r}")
     if "n_timesteps" in hp:
         hp["n_timesteps"] = _positive_int("n_timesteps", hp["n_timesteps"])
     if "n_envs" in hp:
@@ -243,6 +245,30 @@ def check_hyperparams(algo: str, hp: dict[str, Any]) -> None:
         raise ValueError(f"env_kwargs must be a map, got {hp['env_kwargs']!r}")
 
 
+def _finite(v: Any) -> bool:
+    return _matches(v, float) and math.isfinite(v)
+
+
+#: the ranges of the algorithms' numeric hyperparameters SB3 itself does not check (a value
+#: outside trains silently wrong, or fails mid-training): key -> (test, the range in words)
+_HP_RANGES: dict[str, tuple[Any, str]] = {
+    "gamma": (lambda v: _finite(v) and 0.0 <= v <= 1.0, "a number in [0, 1]"),
+    "gae_lambda": (lambda v: _finite(v) and 0.0 <= v <= 1.0, "a number in [0, 1]"),
+    "tau": (lambda v: _finite(v) and 0.0 < v <= 1.0, "a number in (0, 1]"),
+    "clip_range": (lambda v: not _matches(v, float) or (math.isfinite(v) and v > 0), "a number > 0 or a schedule"),
+    "learning_rate": (lambda v: not _matches(v, float) or (math.isfinite(v) and v > 0), "a number > 0 or a schedule"),
+    "ent_coef": (lambda v: not _matches(v, float) or (math.isfinite(v) and v >= 0), "a number >= 0 or 'auto'"),
+    "vf_coef": (lambda v: _finite(v) and v >= 0, "a number >= 0"),
+    "max_grad_norm": (lambda v: _finite(v) and v > 0, "a number > 0"),
+    "target_kl": (lambda v: v is None or (_finite(v) and v > 0), "a number > 0 or null"),
+    "n_epochs": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1, "an integer >= 1"),
+    "n_steps": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 2, "an integer >= 2"),
+    "batch_size": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1, "an integer >= 1"),
+    "buffer_size": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1, "an integer >= 1"),
+    "learning_starts": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0, "an integer >= 0"),
+}
+
+
 def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> gym.Env:
     """The env made with ``env_kwargs`` (every value checked by the env itself), or ValueError
     naming the bad kwarg; the caller closes it."""
@@ -252,7 +278,7 @@ def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> gym.Env:
     known = [p for p in params if p not in ("self", *_ENV_KWARGS_FIXED)] + ["max_episode_steps"]
     for k in env_kwargs:
         if k in _ENV_KWARGS_FIXED:
-            raise ValueError(f"env kwarg {k!r} is set by the env id / train.py")
+            raise ValueError(f"env kwarg {k!r} is set by the env id (task, version) or by the tool (render_mode)")
         if k not in known:
             raise _choice_error(f"env kwarg of {env_id}", k, known)
     if "max_episode_steps" in env_kwargs:  # gym.make's own: the time limit
@@ -276,7 +302,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=_HelpFormatter,
         epilog=(
             f"hyperparameters: {HYPERPARAMS_DIR}/<algo>.yml, keyed by env id\n"
-            f"scripted operators (--residual): {', '.join(POLICY_NAMES)}\n"
+            f"scripted operators (--residual): {', '.join(n for n in POLICY_NAMES if n != 'oracle')}\n"
             "the run folder: <out>/<env>/<algo>_s<seed>_<k>, printed first; Ctrl-C, SIGTERM or SIGHUP\n"
             "stop the training, save the model and exit 0 with the summary.\n"
             "example: python train.py --env CraneRecover-v1 --timesteps 200000 "
@@ -317,11 +343,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="OPERATOR",
         help="learn a correction on top of this scripted operator (e.g. lift; agents.residual)",
     )
-    p.add_argument("--residual-scale", type=float, default=0.5, help="weight of the learned correction")
+    p.add_argument(
+        "--residual-scale", type=float, default=None, help="--residual: weight of the learned correction (0.5)"
+    )
     p.add_argument(
         "--residual-limited",
         action="store_true",
-        help="pass the residual sum through the load-chart limiter (the limiter acts on the learned part too)",
+        help="--residual: pass the residual sum through the load-chart limiter (it acts on the learned part too)",
     )
     p.add_argument(
         "--demos",
@@ -331,7 +359,7 @@ def build_parser() -> argparse.ArgumentParser:
         "an .npz of pairs or a folder of oracle or agents.reactive records; with --residual the pairs become the "
         "corrections to the base operator's actions); the cloned policy is saved as bc_model.zip",
     )
-    p.add_argument("--bc-epochs", type=int, default=30, help="epochs of behaviour cloning on --demos")
+    p.add_argument("--bc-epochs", type=int, default=None, help="--demos: epochs of behaviour cloning (30)")
     p.add_argument("--out", default="runs", help="parent folder of the run folder")
     p.add_argument("--resume", default=None, help="model .zip to continue training (its statistics too)")
     p.add_argument("--eval-freq", type=int, default=10_000, help="env steps between evaluations (0: none)")

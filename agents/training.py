@@ -235,6 +235,25 @@ def _check_writable(folder: str, what: str) -> None:
         raise ValueError(f"{what} {folder!r}: cannot write in {p!r} ({e.strerror or e})") from None
 
 
+def _check_needs(args: argparse.Namespace) -> None:
+    """ValueError for an option given without the one it belongs to (it would be ignored);
+    ``--bc-epochs`` gets its default (30) here."""
+    from agents.distributed import wants_ray
+
+    if getattr(args, "residual", None) is None:
+        if getattr(args, "residual_scale", None) is not None or getattr(args, "residual_limited", False):
+            raise ValueError("--residual-scale and --residual-limited need --residual OPERATOR")
+    if getattr(args, "demos", None) is None and getattr(args, "bc_epochs", None) is not None:
+        raise ValueError("--bc-epochs needs --demos")
+    if getattr(args, "bc_epochs", None) is None:
+        args.bc_epochs = 30
+    if not wants_ray(args):
+        if getattr(args, "env_runners", None) is not None:
+            raise ValueError("--env-runners needs --engine rllib")
+        if getattr(args, "ray", None) is not None:
+            raise ValueError("--ray needs --sweep or --engine rllib")
+
+
 def prepare(args: argparse.Namespace) -> dict[str, Any]:
     """Every check of train.py's arguments, before anything is created: ValueError with what is
     wrong. Returns the plan (env id, algorithm, hyperparameters, env kwargs, counts, the env's
@@ -246,6 +265,10 @@ def prepare(args: argparse.Namespace) -> dict[str, Any]:
         raise ValueError(f"--seed must be in [0, 2**31), got {args.seed}")
     base = load_hyperparams(algo, env_id)
     over = parse_mapping_items(args.hyperparams, "--hyperparams", env_id)
+    if args.resume is not None and any(k not in _NON_ALGO_KEYS for k in over):
+        bad = ", ".join(k for k in over if k not in _NON_ALGO_KEYS)
+        raise ValueError(f"--hyperparams {bad}: a resumed run keeps its model's hyperparameters (not with --resume)")
+    _check_needs(args)
     hp = load_hyperparams(algo, env_id, args.hyperparams)
     check_hyperparams(algo, hp)
     # n_envs: the command line, else an override, else the yml's; SubprocVecEnv's capped at the
@@ -268,7 +291,8 @@ def prepare(args: argparse.Namespace) -> dict[str, Any]:
     if args.eval_freq > 0:
         _positive_int("--eval-episodes", args.eval_episodes)
     if args.residual is not None:
-        hp["residual"] = {"base": args.residual, "scale": args.residual_scale, "limited": args.residual_limited}
+        scale = 0.5 if args.residual_scale is None else args.residual_scale
+        hp["residual"] = {"base": args.residual, "scale": scale, "limited": args.residual_limited}
     residual = check_residual(hp.get("residual"))
     if residual is not None:
         hp["residual"] = residual

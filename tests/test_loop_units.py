@@ -63,7 +63,19 @@ def test_mapping_items_files_inline_maps_and_key_values(tmp_path):
         (["--hyperparams", "bogus_key:1"], "unknown PPO hyperparameter 'bogus_key'"),
         (["--hyperparams", "lerning_rate:0.1"], "Did you mean 'learning_rate'"),
         (["--hyperparams", "n_steps:abc"], "n_steps: expected int, got 'abc'"),
-        (["--hyperparams", "batch_size:0"], "PPO rejects the hyperparameters"),
+        (["--hyperparams", "batch_size:0"], "batch_size must be an integer >= 1"),
+        (["--hyperparams", "n_epochs:0"], "n_epochs must be an integer >= 1"),
+        (["--hyperparams", "gamma:1.5"], r"gamma must be a number in \[0, 1\]"),
+        (["--hyperparams", "gae_lambda:-1"], "gae_lambda must be"),
+        (["--hyperparams", "clip_range:-0.2"], "clip_range must be a number > 0"),
+        (["--hyperparams", "vf_coef:.nan"], "vf_coef must be a number >= 0"),
+        (["--env-kwargs", "version:1"], "'version' is set by the env id"),
+        (["--residual", "oracle"], "residual base must be a scripted operator"),
+        (["--residual-scale", "1.0"], "need --residual"),
+        (["--residual-limited"], "need --residual"),
+        (["--bc-epochs", "3"], "--bc-epochs needs --demos"),
+        (["--env-runners", "0"], "--env-runners needs --engine rllib"),
+        (["--ray", "auto"], "--ray needs --sweep or --engine rllib"),
         (["--hyperparams", "normalize:{norm_ob: true}"], "norm_ob"),
         (["--hyperparams", "seed:3"], "set by train.py"),
         (["--seed", "-1"], "--seed must be in"),
@@ -86,6 +98,18 @@ def test_every_bad_train_argument_is_a_clear_error_before_anything_is_created(ar
 
     with pytest.raises(ValueError, match=message):
         prepare(_args("--out", str(tmp_path / "runs"), *argv))
+    assert not (tmp_path / "runs").exists()
+
+
+def test_hyperparameters_are_refused_beside_a_resumed_model(tmp_path):
+    """A resumed run keeps its model's hyperparameters: overriding one would be recorded in
+    config.yml but not used."""
+    from agents.training import prepare
+
+    model = tmp_path / "model.zip"
+    model.write_bytes(b"")
+    with pytest.raises(ValueError, match="--hyperparams gamma: a resumed run keeps"):
+        prepare(_args("--out", str(tmp_path / "runs"), "--resume", str(model), "--hyperparams", "gamma:0.5"))
     assert not (tmp_path / "runs").exists()
 
 
