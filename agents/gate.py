@@ -508,7 +508,8 @@ def main(argv: list[str] | None = None) -> int:
 
     import crane_env  # noqa: F401
     from agents.oracle import code_hash
-    from agents.training import check_env_id, cpu_count
+    from agents.policies import POLICY_NAMES, make_policy
+    from agents.training import _check_writable, check_env_id, cpu_count
 
     p = argparse.ArgumentParser(description="Train a learned abort gate over a scripted lift operator.")
     p.add_argument("--env", default="CraneLift-v1", help="env id")
@@ -536,11 +537,22 @@ def main(argv: list[str] | None = None) -> int:
         bad = [r for r in responses if r not in RESPONSES]
         if bad or not responses:
             raise ValueError(f"--responses must name some of {', '.join(RESPONSES)}, got {args.responses!r}")
+        if min(args.seed0, args.select_seed0, args.seed) < 0:
+            raise ValueError("--seed0, --select-seed0 and --seed must be >= 0")
+        env = gym.make(env_id)
+        if env.unwrapped.task.name != "lift":
+            raise ValueError(f"--env: the gate guards a lift, so a CraneLift id, got {env_id!r}")
+        if args.base not in POLICY_NAMES or args.base == "oracle":
+            raise ValueError(f"--base must be a scripted operator's name, got {args.base!r}")
+        make_policy(args.base, env)  # refuses an operator of the other task
+        _check_writable(args.cache, "--cache")
+        _check_writable(args.out, "--out")
+        if os.path.exists(args.out) and not os.path.isdir(args.out):
+            raise ValueError(f"--out {args.out!r} is a file, not a folder")
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     t0 = time.perf_counter()
-    env = gym.make(env_id)
     forces = support_force_indices(env.unwrapped.observation_structure)
     train_seeds = list(range(args.seed0, args.seed0 + args.episodes))
     sel_seeds = list(range(args.select_seed0, args.select_seed0 + args.select_episodes))
@@ -553,7 +565,14 @@ def main(argv: list[str] | None = None) -> int:
         args.base,
         args.workers,
     )
-    x, y = dataset(recs, forces)
+    try:
+        x, y = dataset(recs, forces)
+        if y.min() == y.max():  # the fit needs both classes
+            missing = "positive" if y.max() == 0 else "negative"
+            raise ValueError(f"the {len(recs)} training episodes give no {missing} step")
+    except ValueError as e:
+        print(f"error: {e}: raise --episodes (or the base operator overturns nowhere / everywhere)", file=sys.stderr)
+        return 2
     print(f"{env_id}: {len(recs)} training episodes of {args.base}, {len(y)} labelled steps, {int(y.sum())} positive")
     c = outcome_counts(recs)
     print(

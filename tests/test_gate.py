@@ -484,3 +484,27 @@ def test_outcome_counts_split_the_overturns_by_the_failure_and_its_time():
         "overturned after a failure": 2,
         "success": 1,
     }
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--out", "/proc/x/gate"], "--out '/proc/x/gate': cannot write"),
+        (["--cache", "/proc/x/cache"], "--cache '/proc/x/cache': cannot write"),
+        (["--base", "bogus"], "--base must be a scripted operator"),
+        (["--base", "oracle"], "--base must be a scripted operator"),
+        (["--env", "CraneRecover-v1"], "a CraneLift id"),
+        (["--seed0", "-1"], "must be >= 0"),
+        (["--responses", "bogus"], "--responses must name"),
+    ],
+)
+def test_the_gate_cli_refuses_bad_arguments_before_collecting_anything(argv, message, tmp_path, capsys):
+    """Every argument checked before the collection (hours with the defaults): an unwritable
+    --out used to raise only at the end."""
+    from agents.gate import main
+
+    args = ["--episodes", "2", "--select-episodes", "2", "--epochs", "1", "--workers", "1"]
+    args += ["--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "gate"), *argv]
+    assert main(args) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "cache").exists()
