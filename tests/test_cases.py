@@ -290,6 +290,12 @@ def test_the_scan_cli_sets_a_cases_fields_and_refuses_ones_it_lacks(capsys):
         (3, ["direction=0.5"], "direction"),
         (3, ["volts=1"], "volts is not a number field"),
         (1, ["drive=x"], "drive is not a number field"),
+        (1, ["duration=inf"], "GroundFailureCase.duration must be a finite number"),  # ran forever
+        (1, ["duration=-1"], "GroundFailureCase.duration must be > 0"),
+        (1, ["payload=nan"], "GroundFailureCase.payload must be a finite number"),
+        (1, ["drop_tilt_deg=500"], "GroundFailureCase.drop_tilt_deg must be in"),
+        (3, ["direction=2"], "SlewCase.direction must be"),
+        (4, ["after=0"], "WheelFrictionCase.after must be > 0"),
     )
     for n, bad, word in bad_sets:
         with pytest.raises(ValueError, match=word):
@@ -302,3 +308,23 @@ def test_the_scan_cli_sets_a_cases_fields_and_refuses_ones_it_lacks(capsys):
     with pytest.raises(SystemExit):
         scan.main(["case", "3", "--set", "nope=1"])
     assert "SlewCase has no field 'nope'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--payload", "nan"], "payload must be a finite number"),
+        (["--payload", "-100"], "payload must be >= 0"),
+        (["--failure-time", "-1"], "failure_time must be >= 0"),
+        (["--drop-tilt", "500"], "drop_tilt_deg must be in"),
+        (["--out", "/proc/x/demo"], "/proc/x"),
+    ],
+)
+def test_the_demo_cli_refuses_bad_arguments(argv, message, capsys):
+    """``python -m crane_env.demo``: a NaN or negative payload was 'corrected' to 0 kg with a
+    note, a bad failure time or an unwritable folder a traceback."""
+    from crane_env.cases.demo import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["--duration", "1", *argv])
+    assert exit_.value.code == 2 and message in capsys.readouterr().err

@@ -138,6 +138,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-figures", action="store_true", help="skip the figures (tables and CSVs only)")
     args = ap.parse_args(argv)
     cases = [1, 2, 3, 4] if args.case == "all" else [int(args.case)]
+    try:
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        ap.error(f"--out {args.out!r}: {exc.strerror or exc}")
     run(cases, Path(args.out), figures=not args.no_figures)
     return 0
 

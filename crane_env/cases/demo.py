@@ -239,24 +239,27 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if not (math.isfinite(args.duration) and args.duration > 0):
         ap.error("--duration must be > 0")
-    sc = replace(
-        DEMO,
-        payload=args.payload,
-        radius=args.radius,
-        telescope=args.telescope,
-        failure_time=args.failure_time,
-        drop_tilt_deg=args.drop_tilt,
-        duration=args.duration,
-    )
     try:
+        sc = replace(
+            DEMO,
+            payload=args.payload,
+            radius=args.radius,
+            telescope=args.telescope,
+            failure_time=args.failure_time,
+            drop_tilt_deg=args.drop_tilt,
+            duration=args.duration,
+        )
         sc.elevation  # noqa: B018 (validates the reach)
-    except ValueError as exc:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+    except (ValueError, OSError) as exc:
         ap.error(str(exc))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     if not args.allow_tipping_start:
-        m = standing_payload(sc)
+        try:
+            m = standing_payload(sc)
+        except ValueError as exc:  # a payload beyond the model's range
+            ap.error(f"--payload: {exc}")
         if m != sc.payload:
             print(
                 f"note: with {sc.payload:g} kg the crane does not stand at this radius (beyond the static "

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -60,6 +60,34 @@ RECORD_DT = 0.01
 
 
 # --------------------------------------------------------------------------- scenarios
+
+#: case fields that are durations (s, > 0 where given) and lengths or masses (> 0 / >= 0)
+_POSITIVE = ("duration", "after", "max_duration", "failure_scale", "lever_ramp", "record_dt", "telescope", "rope")
+_NON_NEGATIVE = ("payload", "failure_time", "failure_depth", "radius", "turn_deg")
+
+
+def _check_case(case) -> None:
+    """ValueError naming the field for a case whose numbers cannot run: a value not finite (an
+    infinite duration ran forever), a duration or length not positive, a direction not +-1."""
+    name = type(case).__name__
+    for f in fields(case):
+        v = getattr(case, f.name)
+        if v is None or isinstance(v, str):
+            continue
+        flat = [x for pair in v for x in pair] if f.name == "volts" and isinstance(v, tuple) else [v]
+        for x in flat:
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise ValueError(f"{name}.{f.name} must be a finite number, got {v!r}")
+        if f.name in _POSITIVE and not v > 0:
+            raise ValueError(f"{name}.{f.name} must be > 0, got {v!r}")
+        if f.name in _NON_NEGATIVE and not v >= 0:
+            raise ValueError(f"{name}.{f.name} must be >= 0, got {v!r}")
+    if not 0.0 < getattr(case, "drop_tilt_deg", 15.0) < 90.0:
+        raise ValueError(f"{name}.drop_tilt_deg must be in (0, 90), got {case.drop_tilt_deg!r}")
+    if getattr(case, "direction", 1) not in (-1, 1):
+        raise ValueError(f"{name}.direction must be +1 (counter-clockwise) or -1, got {case.direction!r}")
+
+
 @dataclass(frozen=True)
 class GroundFailureCase:
     """Case study 1: ground failure under the loaded front-left outrigger a.
@@ -109,6 +137,9 @@ class GroundFailureCase:
         """:meth:`elevation_on` the reference crane (rad)."""
         return self.elevation_on(_reference())
 
+    def __post_init__(self):
+        _check_case(self)
+
 
 @dataclass(frozen=True)
 class BoomLoweringCase:
@@ -156,6 +187,9 @@ class BoomLoweringCase:
         """:meth:`ramp_on` the reference crane (s)."""
         return self.ramp_on(_reference())
 
+    def __post_init__(self):
+        _check_case(self)
+
 
 @dataclass(frozen=True)
 class SlewCase:
@@ -193,6 +227,9 @@ class SlewCase:
                 return v
         raise ValueError(f"no calibrated voltage for {speed} deg/s (have {[s for s, _ in self.volts]})")
 
+    def __post_init__(self):
+        _check_case(self)
+
 
 #: (mu_s, mu_c) of the wheels [paper]: the paper's levels, ``crane_env.physics.model.PAPER_FRICTION``
 FRICTIONS: dict[str, tuple[float, float]] = PAPER_FRICTION
@@ -225,6 +262,9 @@ class WheelFrictionCase:
     volts: float = 6.5
     after: float = 8.0  # s after the stop
     max_duration: float = 60.0
+
+    def __post_init__(self):
+        _check_case(self)
 
 
 CASES = {1: GroundFailureCase, 2: BoomLoweringCase, 3: SlewCase, 4: WheelFrictionCase}
