@@ -303,19 +303,27 @@ def behaviour_clone(
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description="Oracle records -> demonstration pairs (.npz).")
     p.add_argument("records", help="folder of oracle records (seed_*.json below it)")
-    p.add_argument("--out", required=True, help="the .npz to write")
+    p.add_argument("--out", required=True, help="the .npz to write (.npz is added to a name without it)")
     p.add_argument("--all", action="store_true", help="keep the scenarios the oracle did not save too")
     args = p.parse_args(argv)
+    from agents.training import _check_writable
+
+    out = args.out if args.out.endswith(".npz") else args.out + ".npz"  # what np.savez writes
     try:
+        if not os.path.basename(args.out):
+            raise ValueError(f"--out must name a file, got {args.out!r}")
+        if os.path.isdir(out):
+            raise ValueError(f"--out {out!r} is a folder")
+        _check_writable(os.path.dirname(os.path.abspath(out)), "--out")
         demos = collect(load_records(args.records), saved_only=not args.all)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    demos.save(args.out)
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    demos.save(out)
     print(
         f"{demos.env_id}: {len(demos.seeds)} scenarios, {len(demos.obs)} pairs "
-        f"({int((demos.classes == 2).sum())} saved with the load) -> {args.out}"
+        f"({int((demos.classes == 2).sum())} saved with the load) -> {out}"
     )
     return 0
 

@@ -640,16 +640,26 @@ def oracle_cache_dir(out: str, env_id: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from agents.training import check_env_id
+    from agents.training import _check_writable, check_env_id, check_env_kwargs
 
     try:
         env_id = check_env_id(args.env)
         if args.episodes < 1 or args.workers < 1:
             raise ValueError("--episodes and --workers must be >= 1")
-        env_kwargs = json.loads(args.env_kwargs) if args.env_kwargs else {}
+        if args.seed0 < 0:
+            raise ValueError(f"--seed0 must be >= 0, got {args.seed0}")
+        try:
+            env_kwargs = json.loads(args.env_kwargs) if args.env_kwargs else {}
+        except json.JSONDecodeError as e:
+            raise ValueError(f"--env-kwargs is not JSON: {e}") from None
+        if not isinstance(env_kwargs, dict):
+            raise ValueError(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
+        check_env_kwargs(env_id, env_kwargs).close()
+        if not args.no_cache:
+            _check_writable(args.cache, "--cache")
         elites = max(1, min(OracleSettings.elites, args.population // 2))
         settings = OracleSettings(population=args.population, iterations=args.iterations, elites=elites)
-    except (ValueError, json.JSONDecodeError) as e:
+    except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     seeds = list(range(args.seed0, args.seed0 + args.episodes))

@@ -202,7 +202,9 @@ def run_reactive(
 
 
 def main(argv: list[str] | None = None) -> int:
-    from agents.training import check_env_id, cpu_count
+
+    from agents.policies import POLICY_NAMES, make_policy
+    from agents.training import _check_writable, check_env_id, check_env_kwargs, cpu_count
 
     p = argparse.ArgumentParser(description="Reactive responses to ground failures (records for demonstrations).")
     p.add_argument("--env", default="CraneLift-v1", help="env id")
@@ -217,8 +219,25 @@ def main(argv: list[str] | None = None) -> int:
         env_id = check_env_id(args.env)
         if args.episodes < 1 or args.workers < 1:
             raise ValueError("--episodes and --workers must be >= 1")
-        env_kwargs = json.loads(args.env_kwargs) if args.env_kwargs else {}
-    except (ValueError, json.JSONDecodeError) as e:
+        if args.seed0 < 0:
+            raise ValueError(f"--seed0 must be >= 0, got {args.seed0}")
+        try:
+            env_kwargs = json.loads(args.env_kwargs) if args.env_kwargs else {}
+        except json.JSONDecodeError as e:
+            raise ValueError(f"--env-kwargs is not JSON: {e}") from None
+        if not isinstance(env_kwargs, dict):
+            raise ValueError(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
+        env = check_env_kwargs(env_id, env_kwargs)
+        try:
+            if env.unwrapped.task.name != "lift":
+                raise ValueError(f"--env: the responses react during a lift, so a CraneLift id, got {env_id!r}")
+            if args.base not in POLICY_NAMES or args.base == "oracle":
+                raise ValueError(f"--base must be a scripted operator's name, got {args.base!r}")
+            make_policy(args.base, env)  # refuses an operator of the other task
+        finally:
+            env.close()
+        _check_writable(args.out, "--out")
+    except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     seeds = list(range(args.seed0, args.seed0 + args.episodes))

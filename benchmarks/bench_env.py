@@ -180,7 +180,9 @@ def main(argv=None) -> int:
             os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
         except OSError:
             pass
-    n = args.steps or (200 if args.quick else 5000)
+    n = (200 if args.quick else 5000) if args.steps is None else args.steps
+    if n < 1:
+        ap.error(f"--steps must be >= 1, got {n}")
     figures = {}
     for env_id in args.ids.split(","):
         parts = measure(env_id, n)

@@ -217,7 +217,12 @@ def main(argv: list[str] | None = None) -> int:
     for r in routes:
         if r not in ROUTES:
             ap.error(f"unknown route {r!r} (known: {', '.join(ROUTES)})")
-    dts = [_fraction(s) for s in args.dts.split(",")]
+    try:
+        dts = [_fraction(s) for s in args.dts.split(",")]
+    except (argparse.ArgumentTypeError, ValueError, ZeroDivisionError) as e:
+        ap.error(f"argument --dts: {e}")
+    if args.repeats < 1:
+        ap.error(f"--repeats must be >= 1, got {args.repeats}")
     hyds = {r: ROUTES[r][1]() for r in set(routes) | {BASELINE[0]}}
     configs = {(r, dt): (hyds[r], dt) for r in routes for dt in dts}
     print(f"cpu affinity: {pinned}; clock: {args.clock}; repeats: {args.repeats}", flush=True)

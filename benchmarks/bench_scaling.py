@@ -106,7 +106,9 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="few steps (smoke test)")
     ap.add_argument("--steps", type=int, default=None, help="env steps per figure")
     args = ap.parse_args(argv)
-    n = args.steps or (60 if args.quick else 3000)
+    n = (60 if args.quick else 3000) if args.steps is None else args.steps
+    if n < 2:
+        ap.error(f"--steps must be >= 2, got {n}")
     base = _one(n)
     rows = [
         ("one env", base),

@@ -429,7 +429,9 @@ def main(argv: list[str] | None = None) -> int:
 
     pinned = pin_to_one_core()
     quick = args.quick
-    repeats = args.repeats or (2 if quick else 5)
+    repeats = (2 if quick else 5) if args.repeats is None else args.repeats
+    if repeats < 1:
+        ap.error(f"--repeats must be >= 1, got {repeats}")
     dur = dict(settled=1.0, tipover=2.0, swing=1.0) if quick else dict(settled=20.0, tipover=6.0, swing=13.3)
 
     figures: dict[str, float | str] = {}

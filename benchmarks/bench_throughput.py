@@ -400,9 +400,11 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=None, help="pairs per ratio (default 3; 1 with --quick)")
     ap.add_argument("--json", metavar="PATH")
     args = ap.parse_args(argv)
-    n = args.steps or (60 if args.quick else 3000)
-    n_ppo = args.ppo_steps or (512 if args.quick else 8192)
-    args.repeats = args.repeats or (1 if args.quick else 3)
+    n = (60 if args.quick else 3000) if args.steps is None else args.steps
+    n_ppo = (512 if args.quick else 8192) if args.ppo_steps is None else args.ppo_steps
+    args.repeats = (1 if args.quick else 3) if args.repeats is None else args.repeats
+    if n < 32 or n_ppo < 1:
+        ap.error(f"--steps must be >= 32 (a step for each of 32 envs) and --ppo-steps >= 1, got {n}, {n_ppo}")
     if args.repeats < 1:
         ap.error("--repeats must be >= 1")
     fig: dict[str, float] = {}

@@ -73,8 +73,8 @@ def main(argv=None) -> int:
         help="keep train.py's default evaluations (10 held-out episodes every 10,000 steps) and checkpoints",
     )
     args = ap.parse_args(argv)
-    steps = args.timesteps or (512 if args.quick else 16384)
-    repeats = args.repeats or (1 if args.quick else 2)
+    steps = (512 if args.quick else 16384) if args.timesteps is None else args.timesteps
+    repeats = (1 if args.quick else 2) if args.repeats is None else args.repeats
     if steps < 1 or repeats < 1:
         ap.error("--timesteps and --repeats must be >= 1")
     hyper = ["n_steps:32", "batch_size:32", "n_epochs:1"] if args.quick else []

@@ -287,15 +287,25 @@ def main(argv=None) -> int:
     ap.add_argument("--parts", default="sim,envs,cases", help="comma-separated subset of sim, envs, cases")
     ap.add_argument("--ignore", default="", help="comma-separated fields to skip (e.g. a removed info key)")
     args = ap.parse_args(argv)
-    parts = tuple(args.parts.split(","))
+    parts = tuple(p.strip() for p in args.parts.split(",") if p.strip())
+    keep = {"sim": "sim", "envs": "env", "cases": "case"}
+    if not parts or any(p not in keep for p in parts):
+        ap.error(f"--parts must be a comma-separated subset of sim, envs, cases, got {args.parts!r}")
     if args.mode == "record":
         data = record(parts)
-        Path(args.path).write_bytes(pickle.dumps(data))
+        try:
+            Path(args.path).write_bytes(pickle.dumps(data))
+        except OSError as e:
+            ap.error(f"{args.path}: {e.strerror or e}")
         print(f"wrote {len(data)} trajectories to {args.path}")
         return 0
-    before = pickle.loads(Path(args.path).read_bytes())
-    keep = {"sim": "sim", "envs": "env", "cases": "case"}
+    try:
+        before = pickle.loads(Path(args.path).read_bytes())
+    except (OSError, pickle.UnpicklingError, EOFError) as e:
+        ap.error(f"{args.path}: not a recording of this script ({e})")
     before = {k: v for k, v in before.items() if k.split("/")[0] in {keep[p] for p in parts}}
+    if not before:  # a check that compares nothing must not pass
+        ap.error(f"{args.path} holds no trajectory of --parts {','.join(parts)}")
     return compare(before, record(parts), tuple(f for f in args.ignore.split(",") if f))
 
 

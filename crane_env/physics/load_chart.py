@@ -474,6 +474,10 @@ def main(argv=None) -> None:
     ap.add_argument("--check", type=int, default=0, metavar="N", help="measure the error at N random poses per mode")
     ap.add_argument("--seed", type=int, default=12345)
     a = ap.parse_args(argv)
+    if not 0 <= a.check <= 1_000_000:
+        ap.error(f"--check must be in [0, 1000000], got {a.check}")
+    if a.seed < 0:
+        ap.error(f"--seed must be >= 0, got {a.seed}")
     model = reference()
     if a.write:
         t = time.perf_counter()
