@@ -265,9 +265,6 @@ def prepare(args: argparse.Namespace) -> dict[str, Any]:
         raise ValueError(f"--seed must be in [0, 2**31), got {args.seed}")
     base = load_hyperparams(algo, env_id)
     over = parse_mapping_items(args.hyperparams, "--hyperparams", env_id)
-    if args.resume is not None and any(k not in _NON_ALGO_KEYS for k in over):
-        bad = ", ".join(k for k in over if k not in _NON_ALGO_KEYS)
-        raise ValueError(f"--hyperparams {bad}: a resumed run keeps its model's hyperparameters (not with --resume)")
     _check_needs(args)
     hp = load_hyperparams(algo, env_id, args.hyperparams)
     check_hyperparams(algo, hp)

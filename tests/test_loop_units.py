@@ -101,18 +101,6 @@ def test_every_bad_train_argument_is_a_clear_error_before_anything_is_created(ar
     assert not (tmp_path / "runs").exists()
 
 
-def test_hyperparameters_are_refused_beside_a_resumed_model(tmp_path):
-    """A resumed run keeps its model's hyperparameters: overriding one would be recorded in
-    config.yml but not used."""
-    from agents.training import prepare
-
-    model = tmp_path / "model.zip"
-    model.write_bytes(b"")
-    with pytest.raises(ValueError, match="--hyperparams gamma: a resumed run keeps"):
-        prepare(_args("--out", str(tmp_path / "runs"), "--resume", str(model), "--hyperparams", "gamma:0.5"))
-    assert not (tmp_path / "runs").exists()
-
-
 def test_unwritable_out_is_an_error(tmp_path):
     from agents.training import prepare
 
