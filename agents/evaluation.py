@@ -527,8 +527,12 @@ def evaluate(args: argparse.Namespace) -> dict:
     from agents.policies import make_policy
 
     env_id = check_env_id(args.env)
-    if args.episodes < 1 or args.workers < 1 or args.traces < 0 or args.seed0 < 0:
-        raise ValueError("--episodes and --workers must be >= 1, --traces and --seed0 >= 0")
+    for name, v, low in (("--episodes", args.episodes, 1), ("--workers", args.workers, 1)) + (
+        ("--traces", args.traces, 0),
+        ("--seed0", args.seed0, 0),
+    ):
+        if v < low:
+            raise ValueError(f"{name} must be >= {low}, got {v}")
     if getattr(args, "ray", None) is not None:
         from agents.distributed import require_ray
 

@@ -183,6 +183,11 @@ def main(argv=None) -> int:
     n = (200 if args.quick else 5000) if args.steps is None else args.steps
     if n < 1:
         ap.error(f"--steps must be >= 1, got {n}")
+    from crane_env.registration import ENV_SPECS
+
+    bad = [i for i in args.ids.split(",") if i not in ENV_SPECS]
+    if bad:
+        ap.error(f"--ids: unknown env id(s) {', '.join(map(repr, bad))} (known: {', '.join(ENV_SPECS)})")
     figures = {}
     for env_id in args.ids.split(","):
         parts = measure(env_id, n)

@@ -103,7 +103,10 @@ def main(argv=None) -> int:
                 if r["policy"] == args.policy and r["overturned"] in ("1", "True"):
                     seeds.append(int(r["seed"]))
     if not seeds:
-        ap.error("give seeds or --overturned")
+        what = f"no overturn of --policy {args.policy} in {args.overturned}" if args.overturned else "no seed"
+        ap.error(f"{what}: give seeds or --overturned")
+    if min(seeds) < 0:
+        ap.error("seeds must be >= 0")
     rows = run(seeds, args.policy)
     p = args.policy
     keys = list(rows[0])

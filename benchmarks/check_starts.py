@@ -86,6 +86,15 @@ def main(argv=None) -> int:
     if args.episodes < 1 or args.seed0 < 0:
         p.error("--episodes must be >= 1 and --seed0 >= 0")
     seeds = range(args.seed0, args.seed0 + args.episodes)
+    from crane_env.envs.tasks.base import DIFFICULTIES
+    from crane_env.registration import ENV_SPECS
+
+    bad = [i for i in args.ids.split(",") if i not in ENV_SPECS or ENV_SPECS[i][2] < 1]
+    if bad:
+        p.error(f"--ids: not a v1 env id: {', '.join(map(repr, bad))} (the difficulties are v1's)")
+    bad = [d for d in args.difficulties.split(",") if d not in DIFFICULTIES]
+    if bad:
+        p.error(f"--difficulties: unknown {', '.join(map(repr, bad))} (known: {', '.join(DIFFICULTIES)})")
     for env_id in args.ids.split(","):
         for diff in args.difficulties.split(","):
             bad = unsettled(env_id, diff, seeds)

@@ -57,6 +57,8 @@ def load_one(spec: str) -> tuple[str, dict[int, dict]]:
         path += ".csv"
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
+    if not rows or "policy" not in rows[0] or "seed" not in rows[0]:
+        raise ValueError(f"{path} is not an episodes.csv of evaluate.py (no policy and seed columns)")
     names = sorted({r["policy"] for r in rows})
     if not policy:
         if len(names) != 1:
@@ -77,6 +79,10 @@ def mcnemar_exact(b: int, c: int) -> float:
         return 1.0
     tail = sum(math.comb(n, i) for i in range(k + 1)) / 2.0**n
     return min(1.0, 2.0 * tail)
+
+
+#: the spellings of a boolean outcome in an episodes.csv
+_BOOLS = ("True", "False", "true", "false", "1", "0")
 
 
 def _flag(row: dict, column: str) -> bool:
@@ -109,6 +115,8 @@ def compare(
         for col in (column, where):
             if col is not None and col not in have:
                 raise ValueError(f"no column {col!r} (the file has {', '.join(have)})")
+            if col is not None and any(str(r[col]).strip() not in _BOOLS for r in rows.values()):
+                raise ValueError(f"column {col!r} is not a boolean outcome (true / false)")
 
     def flag(row: dict) -> bool:
         return _flag(row, column) and (where is None or _flag(row, where))

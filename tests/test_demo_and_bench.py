@@ -150,6 +150,12 @@ def test_compare_episodes_pairs_the_seeds_both_files_hold(tmp_path, capsys, benc
     assert m.main([str(a), str(b)]) == 2  # b holds two policies: name one
     assert m.main([f"{a},{a}", f"{b}:g"]) == 2  # pooled files must not share seeds
     assert "share seeds" in capsys.readouterr().err
+    assert m.main([str(a), f"{b}:g", "--column", "seed"]) == 2  # not a boolean: it counted all false
+    assert "not a boolean outcome" in capsys.readouterr().err
+    other = tmp_path / "other.csv"
+    other.write_text("name,value\nx,1\n")
+    assert m.main([str(other), f"{b}:g"]) == 2
+    assert "not an episodes.csv" in capsys.readouterr().err
 
 
 def test_the_goals_interval_arithmetic_and_the_where_filter(tmp_path, capsys, benchmark_script):
