@@ -640,7 +640,8 @@ def oracle_cache_dir(out: str, env_id: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from agents.training import _check_writable, check_env_id, check_env_kwargs
+    from agents.train_cli import json_env_kwargs
+    from agents.training import _check_writable, check_env_id
 
     try:
         env_id = check_env_id(args.env)
@@ -648,13 +649,8 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError("--episodes and --workers must be >= 1")
         if args.seed0 < 0:
             raise ValueError(f"--seed0 must be >= 0, got {args.seed0}")
-        try:
-            env_kwargs = json.loads(args.env_kwargs) if args.env_kwargs else {}
-        except json.JSONDecodeError as e:
-            raise ValueError(f"--env-kwargs is not JSON: {e}") from None
-        if not isinstance(env_kwargs, dict):
-            raise ValueError(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
-        check_env_kwargs(env_id, env_kwargs).close()
+        env_kwargs, env = json_env_kwargs(args.env_kwargs, env_id)
+        env.close()
         if not args.no_cache:
             _check_writable(args.cache, "--cache")
         elites = max(1, min(OracleSettings.elites, args.population // 2))

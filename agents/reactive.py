@@ -204,7 +204,8 @@ def run_reactive(
 def main(argv: list[str] | None = None) -> int:
 
     from agents.policies import POLICY_NAMES, make_policy
-    from agents.training import _check_writable, check_env_id, check_env_kwargs, cpu_count
+    from agents.train_cli import json_env_kwargs
+    from agents.training import _check_writable, check_env_id, cpu_count
 
     p = argparse.ArgumentParser(description="Reactive responses to ground failures (records for demonstrations).")
     p.add_argument("--env", default="CraneLift-v1", help="env id")
@@ -221,13 +222,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError("--episodes and --workers must be >= 1")
         if args.seed0 < 0:
             raise ValueError(f"--seed0 must be >= 0, got {args.seed0}")
-        try:
-            env_kwargs = json.loads(args.env_kwargs) if args.env_kwargs else {}
-        except json.JSONDecodeError as e:
-            raise ValueError(f"--env-kwargs is not JSON: {e}") from None
-        if not isinstance(env_kwargs, dict):
-            raise ValueError(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
-        env = check_env_kwargs(env_id, env_kwargs)
+        env_kwargs, env = json_env_kwargs(args.env_kwargs, env_id)
         try:
             if env.unwrapped.task.name != "lift":
                 raise ValueError(f"--env: the responses react during a lift, so a CraneLift id, got {env_id!r}")

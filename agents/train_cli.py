@@ -269,6 +269,21 @@ _HP_RANGES: dict[str, tuple[Any, str]] = {
 }
 
 
+def json_env_kwargs(text: str | None, env_id: str) -> tuple[dict[str, Any], gym.Env]:
+    """(the env kwargs, the env made with them) of a ``--env-kwargs`` given as a JSON object
+    (``agents.oracle``'s and ``agents.reactive``'s), or ValueError naming the option; the
+    caller closes the env."""
+    import json
+
+    try:
+        env_kwargs = json.loads(text) if text else {}
+    except json.JSONDecodeError as e:
+        raise ValueError(f"--env-kwargs is not JSON: {e}") from None
+    if not isinstance(env_kwargs, dict):
+        raise ValueError(f"--env-kwargs must be a JSON object, got {text!r}")
+    return env_kwargs, check_env_kwargs(env_id, env_kwargs)
+
+
 def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> gym.Env:
     """The env made with ``env_kwargs`` (every value checked by the env itself), or ValueError
     naming the bad kwarg; the caller closes it."""
