@@ -234,6 +234,25 @@ def parse_responses(spec: str) -> dict[str, dict[int, float]]:
     return out
 
 
+def check_trigger(spec: str) -> None:
+    """ValueError unless ``spec`` is a ``--trigger`` of a known kind with numbers where its kind
+    has them (checked before any episode is collected)."""
+    kind, *rest = spec.split(":")
+    shapes = {"guard": 1, "labels": 1, "gate": 2, "both": 3}
+    try:
+        if kind not in shapes or len(rest) != shapes[kind]:
+            raise ValueError
+        numbers = rest if kind in ("guard", "labels") else rest[1:]
+        if not all(math.isfinite(float(x)) for x in numbers):
+            raise ValueError
+    except ValueError:
+        raise ValueError(
+            f"--trigger must be guard:DEG, gate:FOLDER:THR, both:FOLDER:THR:DEG or labels:DELAY, got {spec!r}"
+        ) from None
+    if kind in ("gate", "both") and not os.path.isdir(rest[0]):
+        raise ValueError(f"--trigger: no gate folder {rest[0]!r}")
+
+
 def triggers(spec: str, recs: list[dict], env) -> list[int]:
     """The first trigger step per record (NEVER: none) for a ``--trigger`` spec."""
     from agents.gate import first_triggers, load_gate
@@ -302,8 +321,11 @@ def main(argv=None) -> int:
     env = gym.make(env_id).unwrapped
     try:
         responses = parse_responses(args.responses)
+        check_trigger(args.trigger)
     except ValueError as e:
         p.error(str(e))
+    if args.episodes < 1 or args.workers < 1 or args.seed0 < 0 or args.search < 0:
+        p.error("--episodes and --workers must be >= 1, --seed0 and --search >= 0")
     seeds = list(range(args.seed0, args.seed0 + args.episodes))
     path = os.path.join(args.cache, env_id, f"select_{args.seed0}_{args.episodes}.npz")
     recs = _cached_collect(path, env_id, seeds, {}, "lift-sequenced", args.workers)

@@ -19,6 +19,7 @@ them. ``--map-only`` runs the workload and writes the map without ``perf`` (the 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import re
 import shutil
@@ -111,6 +112,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--top", type=int, default=30, help="functions listed")
     ap.add_argument("--map-only", action="store_true", help="run the workload and write the map, no perf")
     args = ap.parse_args(argv)
+    from crane_env.registration import ENV_SPECS
+
+    if args.env not in ENV_SPECS:
+        ap.error(f"--env: unknown env id {args.env!r} (known: {', '.join(ENV_SPECS)})")
+    if not (math.isfinite(args.seconds) and args.seconds > 0) or args.top < 1:
+        ap.error(f"--seconds must be > 0 and --top >= 1, got {args.seconds}, {args.top}")
     if args.map_only:
         workload(args.env, args.seconds)
         return 0
