@@ -340,6 +340,8 @@ def prepare(args: argparse.Namespace) -> dict[str, Any]:
         "residual": residual,
         "env_kwargs": env_kwargs,
         "notes": notes,
+        # --resume: the command line's algorithm hyperparameters, set on the loaded model
+        "resume_overrides": sorted(k for k in over if k not in _NON_ALGO_KEYS) if args.resume is not None else [],
         "demos": demos,
         **flags,
     }
@@ -501,7 +503,18 @@ def _train(args: argparse.Namespace, plan: dict, state: dict) -> dict[str, Any]:
             stats = _stats_of(args.resume)
             if normalize and stats is not None:
                 env = VecNormalize.load(stats, env.venv)
-            model = getattr(sb3, algo.upper()).load(args.resume, env=env, device=args.device)
+            # the command line's hyperparameters replace the saved ones (SB3's custom_objects: set
+            # before the model's setup, so a new n_steps or learning rate is the one trained with
+            # and the one config.yml records)
+            custom = {k: hp[k] for k in plan.get("resume_overrides", [])}
+            if isinstance(custom.get("train_freq"), list):
+                custom["train_freq"] = tuple(custom["train_freq"])
+            try:
+                model = getattr(sb3, algo.upper()).load(
+                    args.resume, env=env, device=args.device, custom_objects=custom or None
+                )
+            except RuntimeError as e:  # a policy_kwargs that does not fit the saved network
+                raise ValueError(f"--resume with --hyperparams {', '.join(custom)}: {e}") from None
         else:
             model = make_algo(algo, env, hp, args.seed, None, args.device)
             if plan.get("demos") is not None:

@@ -81,6 +81,46 @@ def test_train_prints_the_run_folder_first_and_writes_it(trained):
     assert cfg["CraneRecover-v0"]["env_kwargs"] == ENV_KWARGS
 
 
+def test_a_resumed_run_trains_with_the_command_lines_hyperparameters(trained, tmp_path):
+    """``--resume`` with ``--hyperparams``: the loaded model takes the command line's values, so
+    the run trains with what its config.yml records (they used to be recorded and ignored)."""
+    from stable_baselines3 import PPO
+
+    run_dir, _ = trained
+    r = _run(
+        "train.py",
+        "--env",
+        "CraneRecover-v0",
+        "--timesteps",
+        "64",
+        "--n-envs",
+        "1",
+        "--resume",
+        os.path.join(run_dir, "model.zip"),
+        "--hyperparams",
+        "n_steps:32",
+        "batch_size:16",
+        "n_epochs:1",
+        "learning_rate:0.0005",
+        "gamma:0.9",
+        "--env-kwargs",
+        json.dumps(ENV_KWARGS),
+        "--eval-freq",
+        "0",
+        "--checkpoint-freq",
+        "0",
+        "--out",
+        str(tmp_path),
+        "--no-progress",
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    (run,) = glob.glob(str(tmp_path / "CraneRecover-v0" / "ppo_s0_*"))
+    model = PPO.load(os.path.join(run, "model.zip"))
+    assert (model.n_steps, model.batch_size, model.gamma, model.learning_rate) == (32, 16, 0.9, 0.0005)
+    cfg = yaml.safe_load(open(os.path.join(run, "config.yml")))["CraneRecover-v0"]
+    assert (cfg["n_steps"], cfg["gamma"], cfg["learning_rate"]) == (32, 0.9, 0.0005)
+
+
 def test_the_best_model_keeps_its_own_normalisation_statistics(trained):
     run_dir, _ = trained
     env = gym.make("CraneRecover-v0")
