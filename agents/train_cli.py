@@ -376,7 +376,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--bc-epochs", type=int, default=None, help="--demos: epochs of behaviour cloning (30)")
     p.add_argument("--out", default="runs", help="parent folder of the run folder")
-    p.add_argument("--resume", default=None, help="model .zip to continue training (its statistics too)")
+    p.add_argument(
+        "--resume",
+        default=None,
+        help="model .zip to continue training (its statistics too; --hyperparams are set on it)",
+    )
     p.add_argument("--eval-freq", type=int, default=10_000, help="env steps between evaluations (0: none)")
     p.add_argument("--eval-episodes", type=int, default=10, help="held-out scenarios per evaluation")
     p.add_argument("--checkpoint-freq", type=int, default=50_000, help="env steps between checkpoints (0: none)")
