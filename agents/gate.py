@@ -546,9 +546,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--base must be a scripted operator's name, got {args.base!r}")
         make_policy(args.base, env)  # refuses an operator of the other task
         _check_writable(args.cache, "--cache")
-        _check_writable(args.out, "--out")
-        if os.path.exists(args.out) and not os.path.isdir(args.out):
-            raise ValueError(f"--out {args.out!r} is a file, not a folder")
+        _check_writable(args.out, "--out")  # a file there is refused too: not a folder
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
