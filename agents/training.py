@@ -404,6 +404,22 @@ def _warm_start(model, demos, args: argparse.Namespace, run: str) -> None:
         json.dump(report, f, indent=2)
 
 
+def _count_gradient_steps(model) -> list[int]:
+    """A one-element counter of the gradient steps ``model`` takes from now on: the steps of
+    the optimizer every update steps (a torch step hook), the policy's for PPO (one a
+    minibatch), the critic's for SAC and TD3 (one a gradient step; TD3's actor steps every
+    ``policy_delay``-th). SB3's own ``_n_updates`` counts PPO's epochs, not its minibatches."""
+    critic = getattr(model, "critic", None)
+    optimizer = critic.optimizer if critic is not None else model.policy.optimizer
+    count = [0]
+
+    def hook(_optimizer, _args, _kwargs) -> None:
+        count[0] += 1
+
+    optimizer.register_step_post_hook(hook)
+    return count
+
+
 def _dry_run(algo: str, hp: dict, spaces, n_envs: int, args) -> None:
     """The algorithm built on an env of the run's spaces without dynamics (and the resume model
     loaded): what SB3 itself rejects, as a ValueError."""
@@ -553,6 +569,7 @@ def _train(args: argparse.Namespace, plan: dict, state: dict) -> dict[str, Any]:
                 )
             )
         error = None
+        gradient_steps = _count_gradient_steps(model)  # after the warm start's fitting
         try:
             model.learn(
                 timesteps,
@@ -586,7 +603,11 @@ def _train(args: argparse.Namespace, plan: dict, state: dict) -> dict[str, Any]:
         "n_envs": n_envs,
         "env_kwargs": env_kwargs,
         "timesteps": int(model.num_timesteps),
-        "gradient_updates": int(getattr(model, "_n_updates", 0)),
+        # this run's gradient steps (PPO: minibatch updates); n_updates is SB3's counter as
+        # progress.csv's train/n_updates logs it (PPO: epochs; SAC, TD3: gradient steps),
+        # carried over by --resume
+        "gradient_steps": gradient_steps[0],
+        "n_updates": int(getattr(model, "_n_updates", 0)),
         "wall_time_s": round(time.time() - t0, 2),
         "interrupted": state["signal"] is not None,
         "signal": state["signal"],

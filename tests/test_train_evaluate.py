@@ -74,7 +74,8 @@ def test_train_prints_the_run_folder_first_and_writes_it(trained):
         assert os.path.isfile(os.path.join(run_dir, f)), f
     summary = json.load(open(os.path.join(run_dir, "summary.json")))
     assert summary["timesteps"] == 256 and not summary["interrupted"] and summary["eval_seeds"] == [10_000, 10_001]
-    assert summary["gradient_updates"] == 4 and summary["env_kwargs"] == ENV_KWARGS
+    # 4 rollouts of 64 steps, 1 epoch each: 4 epochs (SB3's counter), 2 minibatches of 32 each
+    assert summary["n_updates"] == 4 and summary["gradient_steps"] == 8 and summary["env_kwargs"] == ENV_KWARGS
     assert json.loads(r.stdout[r.stdout.index("{") :]) == summary  # the summary is printed last
     assert glob.glob(os.path.join(run_dir, "checkpoints", "*.zip")) and glob.glob(os.path.join(run_dir, "tb", "*"))
     cfg = yaml.safe_load(open(os.path.join(run_dir, "config.yml")))

@@ -57,7 +57,7 @@ def test_a_stop_signal_saves_everything_and_exits_0(sig, to_group, tmp_path):
         assert bad not in err, err[-3000:]
     summary = json.loads(out[out.index("{") :])
     assert summary["interrupted"] and summary["signal"] == sig.name and summary["run_dir"] == run
-    assert 64 <= summary["timesteps"] < 1_000_000 and summary["gradient_updates"] >= 1
+    assert 64 <= summary["timesteps"] < 1_000_000 and summary["gradient_steps"] >= 1
     for f in ("model.zip", "vecnormalize.pkl", "summary.json", "config.yml"):
         assert os.path.isfile(os.path.join(run, f)), f
     assert json.load(open(os.path.join(run, "summary.json"))) == summary
