@@ -242,3 +242,18 @@ def make_policy(name_or_path: str, env: Any, **kw):
     if name.endswith(".zip") or os.sep in name or os.path.exists(name):
         return load_sb3(name, env, **kw)
     raise ValueError(_suggest(name))
+
+
+def check_policy(name: str, env_id: str) -> None:
+    """Build ``make_policy(name)`` on a fresh ``env_id`` env and drop it: the check a command
+    runs on its policy argument before its work (ValueError for an unknown name, OSError for a
+    file that cannot be read, as :func:`make_policy` raises them)."""
+    import gymnasium as gym
+
+    import crane_env  # noqa: F401 - registers the envs
+
+    env = gym.make(env_id)
+    try:
+        make_policy(name, env)
+    finally:
+        env.close()

@@ -35,7 +35,6 @@ Run from the repository root::
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import sys
 import time
@@ -44,8 +43,13 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+for _p in (ROOT, ROOT / "benchmarks"):  # the package and compare_episodes, run from anywhere
+    if str(_p) not in sys.path:
+        sys.path.insert(0, str(_p))
+
+from compare_episodes import overturned_seeds  # noqa: E402
+
+from agents.policies import check_policy  # noqa: E402
 
 NAMES = {0: "overturned", 1: "upright", 2: "target"}
 
@@ -160,14 +164,19 @@ def main(argv=None) -> int:
     ap.add_argument("--no-cem", action="store_true", help="the response families only")
     args = ap.parse_args(argv)
     seeds = list(args.seeds)
+    try:
+        check_policy(args.policy, "CraneLift-v1")
+    except (OSError, ValueError) as e:
+        ap.error(f"--policy: {e}")
     for path in args.overturned:
-        with open(path) as f:
-            for r in csv.DictReader(f):
-                yes = ("1", "True")
-                if r["policy"] == args.policy and r["overturned"] in yes and r["ground_failed"] in yes:
-                    seeds.append(int(r["seed"]))
+        try:
+            seeds += overturned_seeds(path, args.policy, ground_failed=True)
+        except (OSError, ValueError) as e:
+            ap.error(f"--overturned: {e}")
     if not seeds:
         ap.error("give seeds or --overturned")
+    if min(seeds) < 0:
+        ap.error("seeds must be >= 0")
     keys = ["seed", "failure s", "payload kg", args.policy, "tilt", "at failure"]
     keys += [] if args.no_cem else ["CEM after failure"]
     print(" | ".join(keys + ["wall s"]))

@@ -23,7 +23,6 @@ so the lift often stalls short of the target.
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import sys
 from pathlib import Path
@@ -31,8 +30,13 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+for _p in (ROOT, ROOT / "benchmarks"):  # the package and compare_episodes, run from anywhere
+    if str(_p) not in sys.path:
+        sys.path.insert(0, str(_p))
+
+from compare_episodes import overturned_seeds  # noqa: E402
+
+from agents.policies import check_policy  # noqa: E402
 
 
 def run(seeds: list[int], policy: str = "lift") -> list[dict]:
@@ -97,11 +101,15 @@ def main(argv=None) -> int:
     ap.add_argument("--overturned", metavar="EPISODES_CSV", help="the seeds --policy overturned in this file")
     args = ap.parse_args(argv)
     seeds = list(args.seeds)
+    try:
+        check_policy(args.policy, "CraneLift-v1")
+    except (OSError, ValueError) as e:
+        ap.error(f"--policy: {e}")
     if args.overturned:
-        with open(args.overturned) as f:
-            for r in csv.DictReader(f):
-                if r["policy"] == args.policy and r["overturned"] in ("1", "True"):
-                    seeds.append(int(r["seed"]))
+        try:
+            seeds += overturned_seeds(args.overturned, args.policy)
+        except (OSError, ValueError) as e:
+            ap.error(f"--overturned: {e}")
     if not seeds:
         what = f"no overturn of --policy {args.policy} in {args.overturned}" if args.overturned else "no seed"
         ap.error(f"{what}: give seeds or --overturned")

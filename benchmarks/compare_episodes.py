@@ -55,6 +55,12 @@ def load_one(spec: str) -> tuple[str, dict[int, dict]]:
     if ".csv:" in spec:  # a policy's name may hold ':' (a run folder's label: "seed0:gate")
         path, policy = spec.split(".csv:", 1)
         path += ".csv"
+    return read_rows(path, policy)
+
+
+def read_rows(path: str, policy: str = "") -> tuple[str, dict[int, dict]]:
+    """(policy, rows by seed) of ``policy`` (empty: the file's only one) in the episodes.csv at
+    ``path``; ValueError naming what is wrong with it."""
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
     if not rows or "policy" not in rows[0] or "seed" not in rows[0]:
@@ -83,6 +89,17 @@ def mcnemar_exact(b: int, c: int) -> float:
 
 #: the spellings of a boolean outcome in an episodes.csv
 _BOOLS = ("True", "False", "true", "false", "1", "0")
+
+
+def overturned_seeds(path: str, policy: str, ground_failed: bool = False) -> list[int]:
+    """The seeds ``policy`` overturned in the episodes.csv at ``path`` (with ``ground_failed``
+    those after a ground failure only): the scenarios the check scripts re-run. ValueError for
+    a file that is not an episodes.csv or has no such policy, OSError for one that cannot be read."""
+    _, rows = read_rows(path, policy)
+    for column in ("overturned",) + (("ground_failed",) if ground_failed else ()):
+        if rows and column not in next(iter(rows.values())):
+            raise ValueError(f"{path} is not an episodes.csv of evaluate.py (no {column} column)")
+    return [s for s, r in rows.items() if _flag(r, "overturned") and (not ground_failed or _flag(r, "ground_failed"))]
 
 
 def _flag(row: dict, column: str) -> bool:

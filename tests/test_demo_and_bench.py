@@ -193,6 +193,38 @@ def test_the_goals_interval_arithmetic_and_the_where_filter(tmp_path, capsys, be
     assert m.main([str(a), str(b), "--column", "nope"]) == 2
 
 
+def test_the_check_scripts_read_their_seeds_from_an_episodes_file_or_say_what_is_wrong(
+    tmp_path, capsys, benchmark_script
+):
+    """compare_episodes.overturned_seeds, which check_lift_path.py and check_lift_failures.py
+    read their --overturned seeds with; and their error lines (not tracebacks) for an unknown
+    policy, a missing file and a file that is not an episodes.csv, before any run."""
+    m = benchmark_script("compare_episodes")
+    e = tmp_path / "episodes.csv"
+    e.write_text("policy,seed,overturned,ground_failed\nlift,5,True,False\nlift,6,1,1\nlift,7,False,True\nx,8,1,1\n")
+    assert m.overturned_seeds(str(e), "lift") == [5, 6]
+    assert m.overturned_seeds(str(e), "lift", ground_failed=True) == [6]
+    with pytest.raises(ValueError, match="no policy 'y'"):
+        m.overturned_seeds(str(e), "y")
+    no_failed = tmp_path / "n.csv"
+    no_failed.write_text("policy,seed,overturned\nlift,5,True\n")
+    with pytest.raises(ValueError, match="no ground_failed column"):
+        m.overturned_seeds(str(no_failed), "lift", ground_failed=True)
+    other = tmp_path / "other.csv"
+    other.write_text("name,value\nx,1\n")
+    for name in ("check_lift_path", "check_lift_failures"):
+        script = benchmark_script(name)
+        for argv, says in (
+            (["--policy", "nonesuch", "20078"], "--policy: unknown policy 'nonesuch'"),
+            (["--policy", "lift", "--overturned", str(tmp_path / "none.csv")], "--overturned: [Errno 2]"),
+            (["--policy", "lift", "--overturned", str(other)], "not an episodes.csv"),
+            (["--policy", "lift", "--", "-3"], "seeds must be >= 0"),
+        ):
+            with pytest.raises(SystemExit) as exit_info:
+                script.main(argv)
+            assert exit_info.value.code == 2 and says in capsys.readouterr().err, (name, argv)
+
+
 def test_bench_quarter_power_times_both_forms_and_counts_the_bits_they_differ_in(capsys, benchmark_script):
     """benchmarks/bench_quarter_power.py: the orifice's s**0.25 against sqrt(sqrt(s)) on the
     model's arguments; they differ in the last bit only, for a share of the arguments."""
