@@ -308,6 +308,18 @@ def test_the_scan_cli_sets_a_cases_fields_and_refuses_ones_it_lacks(capsys):
     with pytest.raises(SystemExit):
         scan.main(["case", "3", "--set", "nope=1"])
     assert "SlewCase has no field 'nope'" in capsys.readouterr().err
+    # the geometry and elevation scans refuse what would raise a traceback inside the model
+    for argv, says in (
+        (["geometry", "--clearance", "nan"], "--clearance must be finite"),
+        (["geometry", "--half-track", "-1"], "--half-track must be > 0 m"),
+        (["geometry", "--volts", "inf"], "--volts must be finite"),
+        (["elevation", "--deg", "nan"], "--deg must be finite"),
+        (["elevation", "--deg", "100"], "elevation must be in"),  # the model's range, its own message
+        (["case", "2", "--clearance", "0"], "--clearance must be > 0 m"),
+    ):
+        with pytest.raises(SystemExit) as exit_info:
+            scan.main(argv)
+        assert exit_info.value.code == 2 and says in capsys.readouterr().err, argv
 
 
 @pytest.mark.parametrize(

@@ -26,6 +26,7 @@ import contextlib
 import dataclasses
 import fnmatch
 import itertools
+import math
 import sys
 
 from crane_env.cases import scenarios
@@ -176,6 +177,21 @@ def main(argv=None) -> int:
     c.add_argument("--clearance", type=float, default=None, help="m (default: the reference crane's)")
     c.add_argument("--half-track", type=float, default=None, help="m (default: the reference crane's)")
     a = p.parse_args(argv)
+    for name in ("clearance", "half_track", "volts", "deg"):
+        v = getattr(a, name, None)
+        values = [] if v is None else (v if isinstance(v, list) else [v])
+        if not all(math.isfinite(x) for x in values):
+            p.error(f"--{name.replace('_', '-')} must be finite numbers, got {values}")
+        if name in ("clearance", "half_track") and not all(x > 0.0 for x in values):
+            p.error(f"--{name.replace('_', '-')} must be > 0 m, got {values}")
+    try:
+        _run(p, a)
+    except ValueError as e:  # a value the model or the case refuses: the message names the field
+        p.error(str(e))
+    return 0
+
+
+def _run(p: argparse.ArgumentParser, a: argparse.Namespace) -> None:
     if a.what == "case":
         try:
             sets = parse_sets(a.n, a.set)
@@ -196,7 +212,6 @@ def main(argv=None) -> int:
     else:
         for d in a.deg:
             print(_fmt(elevation_row(d)), flush=True)
-    return 0
 
 
 if __name__ == "__main__":
