@@ -306,7 +306,15 @@ def check_env_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> gym.Env:
 
 # ---------------------------------------------------------------------------- CLI
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
-    pass
+    """Argparse's "(default: X)" where it says something: not beside a help text that states
+    its own default, nor for a default of None, False or an empty list (an option left out)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        d = action.default
+        if "default" in text or d is None or d is False or d is argparse.SUPPRESS or (isinstance(d, list) and not d):
+            return text
+        return super()._get_help_string(action)
 
 
 def build_parser() -> argparse.ArgumentParser:

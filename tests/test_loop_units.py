@@ -138,7 +138,10 @@ def test_help_shows_defaults_and_the_policy_names():
     train, evaluate = (" ".join(p().format_help().split()) for p in (build_parser, eval_parser))
     for text in (train, evaluate):
         assert "(default: CraneRecover-v1)" in text and all(n in text for n in POLICY_NAMES)
-    assert "(default: 200)" in evaluate and "(default: runs)" in train
+    assert "(default: 200)" in evaluate and "(default: runs)" in train and "(default: 0)" in train  # --seed
+    for text in (train, evaluate):  # a default is said once, and only where there is one
+        assert "(default: None)" not in text and "(default: False)" not in text and "(default: [])" not in text
+        assert "yml) (default:" not in text and "Ray (default:" not in text
 
 
 def test_run_folders_are_made_without_races(tmp_path, monkeypatch):
