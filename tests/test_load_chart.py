@@ -124,7 +124,8 @@ def test_the_lookup_is_compiled_and_round_trips(chart, tmp_path):
     back = LoadChart.load(tmp_path / "c.npz")
     assert back.key == chart.key and back.shape == chart.shape
     assert back.limit(1.234, 0.77, 13.3, "wheels") == chart.limit(1.234, 0.77, 13.3, "wheels")
-    assert math.isnan(chart.limit(math.nan, 0.5, 12.0))
+    with pytest.raises(ValueError, match="finite"):  # a NaN limit would read as "do not block"
+        chart.limit(math.nan, 0.5, 12.0)
 
 
 # --------------------------------------------------------------------------- the limiter

@@ -17,6 +17,8 @@ from crane_env.physics.state import DRIVEN, IDRUM, NFUN, VJ0, layout
 
 
 def _pos(owner: str, name: str, value: float, allow_zero: bool = False) -> float:
+    if isinstance(value, (str, bytes)) or value is None:
+        raise ValueError(f"{owner}.{name} must be a finite number, got {value!r}")
     v = float(value)
     if not math.isfinite(v) or v < 0.0 or (v == 0.0 and not allow_zero):
         raise ValueError(f"{owner}.{name} must be {'>= 0' if allow_zero else '> 0'} and finite, got {value!r}")
@@ -41,7 +43,9 @@ class Valve:
 
     def __post_init__(self):
         for f in ("a_max", "a_bypass", "tau_c", "a_makeup"):
-            _pos("Valve", f, getattr(self, f))
+            object.__setattr__(self, f, _pos("Valve", f, getattr(self, f)))
+        for f in ("overlap", "bypass_closed"):
+            object.__setattr__(self, f, _pos("Valve", f, getattr(self, f), allow_zero=True))
         if not 0.0 <= self.overlap < 0.5:
             raise ValueError(f"Valve.overlap must be in [0, 0.5), got {self.overlap!r}")
         if not self.overlap < self.bypass_closed <= 1.0:
@@ -72,11 +76,14 @@ class Actuator:
         if self.kind not in ("cylinder", "motor"):
             raise ValueError(f"Actuator.kind must be 'cylinder' or 'motor', got {self.kind!r}")
         for f in ("A1", "A2", "gear", "hose"):
-            _pos("Actuator", f, getattr(self, f))
+            object.__setattr__(self, f, _pos("Actuator", f, getattr(self, f)))
         for f in ("leakage", "leakage_external"):
-            _pos("Actuator", f, getattr(self, f), allow_zero=True)
+            object.__setattr__(self, f, _pos("Actuator", f, getattr(self, f), allow_zero=True))
         if self.kind == "cylinder":
-            _pos("Actuator", "stroke", self.stroke)
+            object.__setattr__(self, "stroke", _pos("Actuator", "stroke", self.stroke))
+        elif isinstance(self.stroke, (str, bytes)) or self.stroke is None or not float(self.stroke) > 0.0:
+            # a motor turns without end: inf, or any positive number, which nothing reads
+            raise ValueError(f"Actuator.stroke of a motor must be > 0 (inf: unbounded), got {self.stroke!r}")
             if self.A2 > self.A1:
                 raise ValueError(f"Actuator.A2 (rod side) must not exceed A1, got {self.A2!r} > {self.A1!r}")
 
@@ -124,6 +131,14 @@ class BoomCylinderGeometry:
     cabin_eye: tuple[float, float] = (0.7, -1.0)
     along: float = 3.0
     below: float = 0.35
+
+    def __post_init__(self):
+        eye = np.asarray(self.cabin_eye, dtype=float).reshape(-1)
+        if eye.shape != (2,) or not np.all(np.isfinite(eye)):
+            raise ValueError(f"BoomCylinderGeometry.cabin_eye must be 2 finite values (m), got {self.cabin_eye!r}")
+        object.__setattr__(self, "cabin_eye", (float(eye[0]), float(eye[1])))
+        object.__setattr__(self, "along", _pos("BoomCylinderGeometry", "along", self.along))
+        object.__setattr__(self, "below", _pos("BoomCylinderGeometry", "below", self.below, allow_zero=True))
 
     def length(self, elevation: float) -> float:
         e = elevation
@@ -189,14 +204,25 @@ class Hydraulics:
             "drum_inertia",
             "telescope_retracted",
         ):
-            _pos("Hydraulics", f, getattr(self, f))
-        _pos("Hydraulics", "motor_inertia", self.motor_inertia, allow_zero=True)
-        _pos("Hydraulics", "p_vapour", self.p_vapour, allow_zero=True)
+            object.__setattr__(self, f, _pos("Hydraulics", f, getattr(self, f)))
+        for f in ("motor_inertia", "p_vapour", "rope_c", "winch_substep"):
+            object.__setattr__(self, f, _pos("Hydraulics", f, getattr(self, f), allow_zero=True))
+        object.__setattr__(self, "rope_k", _pos("Hydraulics", "rope_k", self.rope_k))
+        object.__setattr__(self, "pressure_theta", _pos("Hydraulics", "pressure_theta", self.pressure_theta))
+        if isinstance(self.valves, (str, bytes)) or not all(isinstance(v, Valve) for v in tuple(self.valves)):
+            raise ValueError(f"Hydraulics.valves must be 4 Valve entries, got {self.valves!r}")
+        object.__setattr__(self, "valves", tuple(self.valves))
+        for f in ("swing", "boom", "telescope", "winch"):
+            if not isinstance(getattr(self, f), Actuator):
+                raise ValueError(f"Hydraulics.{f} must be an Actuator, got {type(getattr(self, f)).__name__}")
+        if not isinstance(self.boom_geometry, BoomCylinderGeometry):
+            raise ValueError(f"Hydraulics.boom_geometry must be a BoomCylinderGeometry, got {self.boom_geometry!r}")
+        if self.p_port_relief < self.p_relief:  # the chamber reliefs sit above the pump line's
+            raise ValueError(
+                f"Hydraulics.p_port_relief must be >= p_relief ({self.p_relief!r} Pa), got {self.p_port_relief!r}"
+            )
         if self.p_vapour >= self.p_tank:
             raise ValueError(f"Hydraulics.p_vapour must be below p_tank, got {self.p_vapour!r}")
-        _pos("Hydraulics", "rope_k", self.rope_k)
-        _pos("Hydraulics", "rope_c", self.rope_c, allow_zero=True)
-        _pos("Hydraulics", "winch_substep", self.winch_substep, allow_zero=True)
         if not 0.75 < self.pressure_theta <= 1.0:
             raise ValueError(f"Hydraulics.pressure_theta must be in (0.75, 1], got {self.pressure_theta!r}")
         if self.p_tank >= self.p_relief:

@@ -55,6 +55,7 @@ import hashlib
 import math
 import os
 import time
+import types
 from pathlib import Path
 from typing import NamedTuple
 
@@ -263,10 +264,25 @@ class LoadChart:
     get the cached one with :meth:`for_model`; look up with :meth:`limit` / :meth:`limits`.
 
     ``swing[mode]`` (n_mode,) the sorted swing nodes (rad, in [-pi, pi)), ``table[mode]``
-    (n_mode, n_elevation, n_telescope) the limits there (kg, at most ``cap``)."""
+    (n_mode, n_elevation, n_telescope) the limits there (kg, at most ``cap``).
+
+    Immutable (:meth:`for_model` hands every caller the same one): its attributes cannot be set
+    again, its mappings are read-only views and its arrays read-only."""
+
+    def __setattr__(self, name, value):
+        if getattr(self, "_frozen", False):
+            raise AttributeError(f"LoadChart is immutable: cannot set {name!r} (build another chart)")
+        object.__setattr__(self, name, value)
+
+    def __delattr__(self, name):
+        raise AttributeError(f"LoadChart is immutable: cannot delete {name!r}")
+
+    def __reduce__(self):  # copies and pickles are built again by the constructor (read-only views)
+        args = (dict(self.swing), dict(self.table), self.elevation_range, self.telescope_range, self.cap, self.key)
+        return (type(self), args)
 
     def __init__(self, swing: dict, table: dict, elevation_range, telescope_range, cap: float, key: str = ""):
-        self.swing, self.table = {}, {}
+        swings, tables = {}, {}
         for mode in MODES:
             s = np.array(swing[mode], dtype=np.float64)
             t = np.array(table[mode], dtype=np.float64)
@@ -278,13 +294,22 @@ class LoadChart:
                 raise ValueError("table must hold finite limits >= 0 kg")
             s.setflags(write=False)
             t.setflags(write=False)
-            self.swing[mode], self.table[mode] = s, t
-        if self.table[MODES[0]].shape[1:] != self.table[MODES[1]].shape[1:]:
+            swings[mode], tables[mode] = s, t
+        if tables[MODES[0]].shape[1:] != tables[MODES[1]].shape[1:]:
             raise ValueError("every mode's table must have the same elevation and telescope nodes")
-        self.elevation_range = (float(elevation_range[0]), float(elevation_range[1]))
-        self.telescope_range = (float(telescope_range[0]), float(telescope_range[1]))
+        self.swing, self.table = types.MappingProxyType(swings), types.MappingProxyType(tables)
+        ranges = []
+        for name, rng in (("elevation_range", elevation_range), ("telescope_range", telescope_range)):
+            lo, hi = float(rng[0]), float(rng[1])
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"LoadChart.{name} must be finite (low, high) with low < high, got {rng!r}")
+            ranges.append((lo, hi))
+        self.elevation_range, self.telescope_range = ranges
         self.cap = float(cap)
+        if not (math.isfinite(self.cap) and self.cap >= 0.0):
+            raise ValueError(f"LoadChart.cap must be a finite mass >= 0 kg, got {cap!r}")
         self.key = str(key)
+        self._frozen = True
 
     # ---- grid
     @property
@@ -319,10 +344,11 @@ class LoadChart:
     def limit_and_slope(self, swing, elevation, telescope, mode: str = "outriggers") -> tuple[float, float]:
         """(limit kg, d limit / d swing kg/rad) of a pose."""
         m = self._mode(mode)
+        pose = (float(swing), float(elevation), float(telescope))
+        if not all(math.isfinite(v) for v in pose):
+            raise ValueError(f"the pose must be finite (swing, elevation rad, telescope m), got {pose!r}")
         (e0, e1), (t0, t1) = self.elevation_range, self.telescope_range
-        v, d = chart_limit(
-            self.table[m], self.swing[m], e0, e1, t0, t1, float(swing), float(elevation), float(telescope)
-        )
+        v, d = chart_limit(self.table[m], self.swing[m], e0, e1, t0, t1, *pose)
         return float(v), float(d)
 
     def limits(self, swing, elevation, telescope, mode: str = "outriggers") -> tuple[np.ndarray, np.ndarray]:
@@ -331,6 +357,8 @@ class LoadChart:
         s, e, t = (np.ascontiguousarray(a, dtype=np.float64) for a in np.broadcast_arrays(swing, elevation, telescope))
         shape = s.shape
         s, e, t = (np.ascontiguousarray(a.reshape(-1)) for a in (s, e, t))
+        if not (np.isfinite(s).all() and np.isfinite(e).all() and np.isfinite(t).all()):
+            raise ValueError("the poses must be finite (swing, elevation rad, telescope m)")
         out, ds = np.empty(s.size), np.empty(s.size)
         (e0, e1), (t0, t1) = self.elevation_range, self.telescope_range
         chart_limits(self.table[m], self.swing[m], e0, e1, t0, t1, s, e, t, out, ds)

@@ -93,6 +93,8 @@ FRICTION_LEVELS = {"high": (0.9, 0.7), "medium": (0.1, 0.06), "low": (0.08, 0.03
 
 # --------------------------------------------------------------------------- validation helpers
 def _finite(owner: str, name: str, value: float) -> float:
+    if isinstance(value, (str, bytes)) or value is None:
+        raise ValueError(f"{owner}.{name} must be a finite number, got {value!r}")
     v = float(value)
     if not math.isfinite(v):
         raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
@@ -104,6 +106,34 @@ def _positive(owner: str, name: str, value: float, allow_zero: bool = False) -> 
     if v < 0.0 or (v == 0.0 and not allow_zero):
         raise ValueError(f"{owner}.{name} must be {'>= 0' if allow_zero else '> 0'}, got {value!r}")
     return v
+
+
+def _set(obj, name: str, value) -> None:
+    """Store a validated (converted) value on a frozen dataclass."""
+    object.__setattr__(obj, name, value)
+
+
+def _instances(owner: str, name: str, value, cls, n: int | None = None) -> tuple:
+    """``value`` as a tuple of ``cls`` instances (``n`` of them when given), else ValueError:
+    a frozen model holds tuples, never a list that could change under a simulator."""
+    if isinstance(value, (str, bytes)):
+        raise ValueError(f"{owner}.{name} must be a sequence of {cls.__name__}, got {value!r}")
+    try:
+        items = tuple(value)
+    except TypeError:
+        raise ValueError(f"{owner}.{name} must be a sequence of {cls.__name__}, got {value!r}") from None
+    for i, item in enumerate(items):
+        if not isinstance(item, cls):
+            raise ValueError(f"{owner}.{name}[{i}] must be a {cls.__name__}, got {type(item).__name__}")
+    if n is not None and len(items) != n:
+        raise ValueError(f"{owner}.{name} must hold {n} entries, got {len(items)}")
+    return items
+
+
+def _instance(owner: str, name: str, value, cls):
+    if not isinstance(value, cls):
+        raise ValueError(f"{owner}.{name} must be a {cls.__name__}, got {type(value).__name__}")
+    return value
 
 
 def _vector(owner: str, name: str, value, n: int = 3) -> tuple[float, ...]:
@@ -153,6 +183,11 @@ class Body:
 
     def __post_init__(self):
         owner = f"Body[{self.name}]"
+        if not isinstance(self.name, str):
+            raise ValueError(f"Body.name must be a str, got {self.name!r}")
+        if isinstance(self.frame, bool) or not isinstance(self.frame, (int, np.integer)):
+            raise ValueError(f"{owner}.frame must be an integer 6..13, got {self.frame!r}")
+        _set(self, "frame", int(self.frame))
         if self.frame not in (6, 7, 8, 9, 10, 11, 12, 13):
             raise ValueError(f"{owner}.frame must be one of 6..13, got {self.frame!r}")
         object.__setattr__(self, "mass", _positive(owner, "mass", self.mass, allow_zero=True))
@@ -165,6 +200,8 @@ class Body:
         if not np.allclose(inertia, inertia.T, rtol=0, atol=1e-9 * max(1.0, np.abs(inertia).max())):
             raise ValueError(f"{owner}.inertia must be symmetric, got {self.inertia!r}")
         eig = np.linalg.eigvalsh(inertia)
+        if eig.min() < -1e-9 * max(1.0, np.abs(inertia).max()):
+            raise ValueError(f"{owner}.inertia must be positive semi-definite, got eigenvalues {eig!r}")
         if self.mass > 0 and eig.min() <= 0:
             raise ValueError(f"{owner}.inertia must be positive definite, got eigenvalues {eig!r}")
         # triangle inequality of principal moments (physically realisable rigid body)
@@ -196,6 +233,9 @@ class CraneGeometry:
     stop_rope: tuple[float, float] = (1.0e8, 1.0e6)
 
     def __post_init__(self):
+        _set(self, "rows", _instances("CraneGeometry", "rows", self.rows, DHRow))
+        _set(self, "bodies", _instances("CraneGeometry", "bodies", self.bodies, Body))
+        _instance("CraneGeometry", "base_row", self.base_row, DHRow)
         if len(self.rows) != 7:
             raise ValueError(f"CraneGeometry.rows must hold the 7 rows of links 7..13, got {len(self.rows)}")
         kinds = tuple(r.joint for r in self.rows)
@@ -209,11 +249,19 @@ class CraneGeometry:
             lo, hi = _vector("CraneGeometry", name, getattr(self, name), 2)
             if not lo < hi:
                 raise ValueError(f"CraneGeometry.{name} must be (low, high) with low < high, got {(lo, hi)}")
-        _positive("CraneGeometry", "max_payload", self.max_payload, allow_zero=True)
+            _set(self, name, (lo, hi))
+        for name in ("telescope_range", "rope_range"):  # lengths: a rope of 0 m puts the hook in the boom tip
+            if getattr(self, name)[0] <= 0.0:
+                raise ValueError(f"CraneGeometry.{name} must lie above 0 m, got {getattr(self, name)}")
+        lo, hi = self.elevation_range_deg
+        if lo < 0.0 or hi >= 90.0:  # a luffing boom between horizontal and short of vertical
+            raise ValueError(f"CraneGeometry.elevation_range_deg must lie in [0, 90) deg, got {(lo, hi)}")
+        _set(self, "max_payload", _positive("CraneGeometry", "max_payload", self.max_payload, allow_zero=True))
         for name in ("stop_boom", "stop_telescope", "stop_rope"):
             k, c = _vector("CraneGeometry", name, getattr(self, name), 2)
             if k <= 0 or c < 0:
                 raise ValueError(f"CraneGeometry.{name} must be (k > 0, c >= 0), got {(k, c)}")
+            _set(self, name, (k, c))
 
     @property
     def hook_mass(self) -> float:
@@ -249,9 +297,9 @@ class LuGre:
 
     def __post_init__(self):
         for f in ("mu_c", "sigma_1", "sigma_2"):
-            _positive("LuGre", f, getattr(self, f), allow_zero=True)
+            _set(self, f, _positive("LuGre", f, getattr(self, f), allow_zero=True))
         for f in ("mu_s", "sigma_0", "v_s"):
-            _positive("LuGre", f, getattr(self, f))
+            _set(self, f, _positive("LuGre", f, getattr(self, f)))
         if self.mu_c > self.mu_s:
             raise ValueError(f"LuGre.mu_c must not exceed mu_s, got mu_c={self.mu_c!r} > mu_s={self.mu_s!r}")
         if self.mu_c <= 0.0:
@@ -299,9 +347,10 @@ class Support:
         if self.kind not in ("outrigger", "wheel"):
             raise ValueError(f"{owner}.kind must be 'outrigger' or 'wheel', got {self.kind!r}")
         object.__setattr__(self, "position", _vector(owner, "position", self.position))
-        _positive(owner, "k", self.k)
-        _positive(owner, "c", self.c, allow_zero=True)
-        _positive(owner, "pad_area", self.pad_area)
+        _set(self, "k", _positive(owner, "k", self.k))
+        _set(self, "c", _positive(owner, "c", self.c, allow_zero=True))
+        _set(self, "pad_area", _positive(owner, "pad_area", self.pad_area))
+        _instance(owner, "friction", self.friction, LuGre)
 
     def with_friction(self, mu_s: float, mu_c: float) -> Support:
         """The same support with the friction levels (mu_s, mu_c) (``LuGre.with_levels``)."""
@@ -330,14 +379,19 @@ class Ground:
     bearing_capacity: float = math.inf
 
     def __post_init__(self):
-        _positive("Ground", "compliance", self.compliance, allow_zero=True)
-        _positive("Ground", "creep_time", self.creep_time)
-        if math.isnan(float(self.failure_time)) or float(self.failure_time) < 0.0:
+        _set(self, "compliance", _positive("Ground", "compliance", self.compliance, allow_zero=True))
+        _set(self, "creep_time", _positive("Ground", "creep_time", self.creep_time))
+        for name in ("failure_time", "bearing_capacity"):  # numbers that may be inf
+            v = getattr(self, name)
+            if isinstance(v, (str, bytes)) or v is None:
+                raise ValueError(f"Ground.{name} must be a number, got {v!r}")
+            _set(self, name, float(v))
+        if math.isnan(self.failure_time) or self.failure_time < 0.0:
             raise ValueError(f"Ground.failure_time must be >= 0 or inf, got {self.failure_time!r}")
-        _positive("Ground", "failure_depth", self.failure_depth, allow_zero=True)
-        _positive("Ground", "failure_scale", self.failure_scale)
-        _positive("Ground", "failure_shape", self.failure_shape)
-        if math.isnan(float(self.bearing_capacity)) or float(self.bearing_capacity) <= 0.0:
+        _set(self, "failure_depth", _positive("Ground", "failure_depth", self.failure_depth, allow_zero=True))
+        _set(self, "failure_scale", _positive("Ground", "failure_scale", self.failure_scale))
+        _set(self, "failure_shape", _positive("Ground", "failure_shape", self.failure_shape))
+        if math.isnan(self.bearing_capacity) or self.bearing_capacity <= 0.0:
             raise ValueError(f"Ground.bearing_capacity must be > 0 or inf, got {self.bearing_capacity!r}")
 
     @staticmethod
@@ -368,11 +422,12 @@ class Gravity:
     downhill: float = 0.0
 
     def __post_init__(self):
-        _positive("Gravity", "g", self.g, allow_zero=True)
+        _set(self, "g", _positive("Gravity", "g", self.g, allow_zero=True))
         s = _finite("Gravity", "slope", self.slope)
         if not 0.0 <= s < math.radians(30.0):
             raise ValueError(f"Gravity.slope must be in [0, 30 deg) rad, got {self.slope!r}")
-        _finite("Gravity", "downhill", self.downhill)
+        _set(self, "slope", s)
+        _set(self, "downhill", _finite("Gravity", "downhill", self.downhill))
 
     def vector(self) -> np.ndarray:
         """Gravity acceleration in the world frame, m/s^2, shape (3,)."""
@@ -393,8 +448,9 @@ class LoadContact:
     friction: LuGre = field(default_factory=lambda: LuGre(mu_s=0.6, mu_c=0.5))
 
     def __post_init__(self):
-        _positive("LoadContact", "k", self.k)
-        _positive("LoadContact", "c", self.c, allow_zero=True)
+        _set(self, "k", _positive("LoadContact", "k", self.k))
+        _set(self, "c", _positive("LoadContact", "c", self.c, allow_zero=True))
+        _instance("LoadContact", "friction", self.friction, LuGre)
 
 
 @dataclass(frozen=True)
@@ -454,6 +510,9 @@ class Hull:
     contact: LoadContact = field(default_factory=lambda: LoadContact(k=5.0e6, c=2.0e5))
 
     def __post_init__(self):
+        for name in ("carrier", "cabin"):
+            _instance("Hull", name, getattr(self, name), Box)
+        _instance("Hull", "contact", self.contact, LoadContact)
         for name, n in (("boom", N_BOOM), ("telescope", N_TELESCOPE)):
             vals = _vector("Hull", name, getattr(self, name), n)
             object.__setattr__(self, name, vals)
@@ -516,6 +575,23 @@ class CraneModel:
     hydraulics: Hydraulics = field(default_factory=Hydraulics)
 
     def __post_init__(self):
+        from crane_env.physics.hydraulic_model import Hydraulics
+
+        _set(self, "supports", _instances("CraneModel", "supports", self.supports, Support))
+        _set(self, "grounds", _instances("CraneModel", "grounds", self.grounds, Ground))
+        for name, cls in (
+            ("geometry", CraneGeometry),
+            ("gravity", Gravity),
+            ("load_contact", LoadContact),
+            ("tip_contact", LoadContact),
+            ("hull", Hull),
+            ("ideal_drive", IdealDrive),
+            ("hydraulics", Hydraulics),
+        ):
+            _instance("CraneModel", name, getattr(self, name), cls)
+        if not isinstance(self.friction, (bool, np.bool_)):
+            raise ValueError(f"CraneModel.friction must be True or False, got {self.friction!r}")
+        _set(self, "friction", bool(self.friction))
         if len(self.supports) != N_SUPPORTS:
             raise ValueError(f"CraneModel.supports must hold {N_SUPPORTS} supports, got {len(self.supports)}")
         kinds = tuple(s.kind for s in self.supports)
@@ -526,6 +602,15 @@ class CraneModel:
         dt = _positive("CraneModel", "dt", self.dt)
         if dt > 0.02:
             raise ValueError(f"CraneModel.dt must be <= 0.02 s, got {self.dt!r}")
+        _set(self, "dt", dt)
+        # the boom cylinder must reach the top of the elevation range within its stroke
+        h, hi = self.hydraulics, math.radians(self.geometry.elevation_range_deg[1])
+        need = h.boom_geometry.length(hi) - h.boom_geometry.length(0.0) + 0.05  # as pack_hydraulics: 5 cm below 0 deg
+        if need > h.boom.stroke:
+            raise ValueError(
+                f"CraneModel.hydraulics.boom.stroke {h.boom.stroke!r} m is too short for the geometry's "
+                f"elevation range up to {self.geometry.elevation_range_deg[1]} deg (needs {need:.3f} m)"
+            )
         # the hull must not touch before the supports: its carrier box above every support point
         hull = self.hull
         lowest = min(s.position[2] for s in self.supports)

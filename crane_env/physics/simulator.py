@@ -44,6 +44,11 @@ DRIVES = ("ideal", "hydraulic", "passive")
 _MODE_CODE = {"outriggers": 0.0, "wheels": 1.0}
 #: length of the full simulator state of get_state: x, drive, cfg, mode, status, settled
 STATE_SIZE = L.NX + L.ND + L.NC + 3
+#: rad, the largest |swing| and |yaw| a reset takes: beyond it the float spacing of the angle
+#: (2e-12 rad at 1e4) approaches what a step moves the joint by, and at 1e17 it freezes it
+MAX_ANGLE = 1.0e4
+#: the most physics steps one advance or control call runs (about 41 days at 1/600 s)
+MAX_STEPS = 2**31 - 1
 #: the slice of Params.ground in the flat parameter buffer
 _GROUND_SLICE = _P_SLICES[[n for n, _ in PARAM_SHAPES].index("ground")]
 
@@ -58,6 +63,21 @@ class Stability:
     polygon: tuple[int, ...]  # support indices of the polygon of loaded supports, ccw
 
 
+def _check_x(x: np.ndarray, what: str) -> None:
+    """ValueError for a physical state no run reaches: an entry non-finite (a failure time may
+    be +inf: not failed), a quaternion off unit length by more than 1e-3, a negative payload."""
+    tf = x[L.TF]
+    rest = np.delete(x, np.arange(L.TF.start, L.TF.stop))
+    if not np.all(np.isfinite(rest)) or np.any(np.isnan(tf)) or np.any(tf == -np.inf):
+        raise ValueError(f"{what} must be finite, no NaN or inf (but a failure time may be +inf)")
+    for name, sl in (("base", L.Q_QUAT), ("rope", L.Q_ROPE)):
+        norm = float(np.linalg.norm(x[sl]))
+        if abs(norm - 1.0) > 1e-3:
+            raise ValueError(f"{what}'s {name} quaternion must be of unit length, got norm {norm!r}")
+    if x[L.PAYLOAD] < 0.0:
+        raise ValueError(f"{what}'s payload must be >= 0 kg, got {x[L.PAYLOAD]!r}")
+
+
 class Simulator:
     """The crane simulator (model + state + compiled step), usable without any Gymnasium layer.
 
@@ -66,14 +86,19 @@ class Simulator:
     model : CraneModel, optional
         Immutable parameters; :func:`reference` by default.
     dt : float, optional
-        Physics step (s); ``model.dt`` by default.
+        Physics step (s); ``model.dt`` by default (and then the model's of :meth:`set_model`).
+
+    The constructor resets to the default pose, settled where the model allows it
+    (:attr:`settled`; a site slope steeper than the friction can hold starts unsettled).
     """
 
     def __init__(self, model: CraneModel | None = None, dt: float | None = None):
-        self.model = model if model is not None else reference()
-        self.dt = float(self.model.dt if dt is None else dt)
-        if not (0.0 < self.dt <= 0.02) or not math.isfinite(self.dt):
-            raise ValueError(f"dt must be in (0, 0.02] s, got {dt!r}")
+        model = model if model is not None else reference()
+        if not isinstance(model, CraneModel):
+            raise ValueError(f"model must be a CraneModel, got {type(model).__name__}")
+        self.model = model
+        self._dt_given = dt is not None
+        self.dt = self.model.dt if dt is None else dt
         self.pflat, self.params = pack_flat(self.model)
         self.wflat, self.work = flat_work()
         self.x = np.zeros(L.NX)
@@ -89,7 +114,42 @@ class Simulator:
         self.status = L.STATUS_OK
         self._rope_out = None  # the pose's rope while a reset settles (statics.hang_rope)
         self._settle_memo = None  # the last settle: (its key, x, work, outputs, settled)
-        self.reset()
+        try:
+            self.reset()
+        except ValueError:  # no equilibrium the friction can hold (a steep site): start unsettled
+            self.reset(settle=False)
+
+    @property
+    def dt(self) -> float:
+        """The physics step, s, in (0, 0.02]."""
+        return self._dt
+
+    @dt.setter
+    def dt(self, value: float) -> None:
+        if isinstance(value, (str, bytes, bool)) or value is None:
+            raise ValueError(f"dt must be in (0, 0.02] s, got {value!r}")
+        v = float(value)
+        if not (math.isfinite(v) and 0.0 < v <= 0.02):
+            raise ValueError(f"dt must be in (0, 0.02] s, got {value!r}")
+        self._dt = v
+
+    # ------------------------------------------------------------------ copies
+    def __getstate__(self) -> dict:
+        """A copy's (``copy.deepcopy``, pickle) state: the parameters are packed again from the
+        model on the other side, read-only and viewing their flat buffer as here, and the work
+        buffer's contents (the solvers' warm starts) carried over, so a copy runs bit for bit
+        as the original would."""
+        state = self.__dict__.copy()
+        for k in ("pflat", "params", "work"):
+            del state[k]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.pflat, self.params = pack_flat(self.model)
+        wflat, self.work = flat_work()
+        wflat[:] = self.wflat
+        self.wflat = wflat
 
     # ------------------------------------------------------------------ reset
     def set_model(self, model: CraneModel) -> None:
@@ -98,9 +158,24 @@ class Simulator:
             raise ValueError(f"model must be a CraneModel, got {type(model).__name__}")
         self.model = model
         self.pflat, self.params = pack_flat(model)
+        if not self._dt_given:
+            self.dt = model.dt
 
     def set_ground(self, grounds: Sequence[Ground]) -> None:
-        """Replace the ground under the eight supports (takes effect now; re-packs params)."""
+        """Replace the ground under the eight supports, taking effect now: the parameters
+        re-packed, the outputs read again. A failure under a support that has already begun
+        (its start time ``x[TF]`` past) goes on, whatever the new ground's ``failure_time``;
+        one not begun takes the new ground's. The grounds replace the model's (:attr:`model`),
+        so a later :meth:`reset` without ``grounds`` starts on them too."""
+        self._set_grounds(grounds)
+        x = self.x
+        begun = x[L.TF] <= x[L.T]
+        x[L.TF] = np.where(begun, x[L.TF], [g.failure_time for g in self.model.grounds])
+        self._refresh()
+
+    def _set_grounds(self, grounds: Sequence[Ground]) -> None:
+        if isinstance(grounds, (str, bytes)):
+            raise ValueError(f"grounds must hold {N_SUPPORTS} Ground entries, got {grounds!r}")
         grounds = tuple(grounds)
         if len(grounds) != N_SUPPORTS:
             raise ValueError(f"grounds must hold {N_SUPPORTS} Ground entries, got {len(grounds)}")
@@ -109,7 +184,6 @@ class Simulator:
                 raise ValueError(f"grounds[{i}] must be a Ground, got {type(g).__name__}")
         self.model = self.model.replace(grounds=grounds)
         self.pflat, self.params = pack_flat(self.model)
-        self.x[L.TF] = [g.failure_time for g in grounds]
 
     def reset(
         self,
@@ -130,7 +204,9 @@ class Simulator:
         ``telescope`` q9 (m), ``rope`` q13 (m) (defaults 45 deg, 12 m, 5 m, each brought into
         the model's range), ``payload`` (kg), support ``mode``
         ("outriggers": wheels hang ``model.wheel_gap`` up; "wheels": outriggers retracted),
-        ``grounds`` (8 Ground entries, default the model's), carrier heading ``yaw`` (rad).
+        ``grounds`` (8 Ground entries, default the model's; given, they replace the model's, as
+        :meth:`set_ground` does, for later resets too), carrier heading ``yaw`` (rad; it and
+        ``swing`` within +-``MAX_ANGLE``).
         With ``settle`` the crane starts in static equilibrium: support deflections, bristle
         states and drive holding forces solved so nothing jumps at t = 0, the rope hanging
         plumb. ``self.settled`` tells whether an equilibrium was found: a pose beyond the
@@ -166,8 +242,13 @@ class Simulator:
             rope = min(max(5.0, geo.rope_range[0]), geo.rope_range[1])
         vals = dict(swing=swing, elevation=elevation, telescope=telescope, rope=rope, payload=payload, yaw=yaw)
         for k, v in vals.items():
-            if not math.isfinite(float(v)):
-                raise ValueError(f"reset: {k} must be finite, got {v!r}")
+            if isinstance(v, (str, bytes, bool, np.ndarray)) or v is None or not math.isfinite(float(v)):
+                raise ValueError(f"reset: {k} must be a finite number, got {v!r}")
+            vals[k] = float(v)
+        swing, elevation, telescope, rope, payload, yaw = vals.values()
+        for k in ("swing", "yaw"):
+            if abs(vals[k]) > MAX_ANGLE:  # the float spacing there would freeze a step's increment
+                raise ValueError(f"reset: {k} must be within +-{MAX_ANGLE:g} rad, got {vals[k]!r}")
         lo, hi = (math.radians(a) for a in geo.elevation_range_deg)
         if not lo - 1e-12 <= elevation <= hi + 1e-12:
             raise ValueError(f"reset: elevation must be in [{lo:.4f}, {hi:.4f}] rad, got {elevation!r}")
@@ -181,8 +262,19 @@ class Simulator:
             raise ValueError(f"reset: payload must be in [0, {geo.max_payload}] kg, got {payload!r}")
         if mode not in SUPPORT_MODES:
             raise ValueError(f"reset: mode must be one of {SUPPORT_MODES}, got {mode!r}")
+        saved = (self.model, self.pflat, self.params, self._snapshot(), self.wflat.copy(), self.out.copy())
+        try:
+            self._reset(swing, elevation, telescope, rope, payload, mode, grounds, yaw, settle, drive)
+        except BaseException:  # a reset that fails leaves the simulator as it was
+            self.model, self.pflat, self.params, snap, wflat, out = saved
+            self._restore(snap)
+            self.wflat[:] = wflat
+            self.out[:] = out
+            raise
+
+    def _reset(self, swing, elevation, telescope, rope, payload, mode, grounds, yaw, settle, drive) -> None:
         if grounds is not None:
-            self.set_ground(grounds)
+            self._set_grounds(grounds)
         self.mode = mode
         self.status = L.STATUS_OK
         x = self.x
@@ -269,7 +361,10 @@ class Simulator:
 
         ``rates`` (rad/s, rad/s, m/s, m/s): the references move from their present values at
         these rates; ``targets``: new reference positions (rad, rad, m, m) reached at once
-        by the servo. The feed-forward holding forces of the last reset are kept.
+        by the servo. The feed-forward holding forces of the last reset are kept while the
+        drive is ideal; a switch to it from the hydraulic or the passive drive starts without
+        them (the servo then holds the pose by its stiffness, sagging by its static error:
+        about 1e-4 rad of the boom and 0.7 mm of rope for the 2 t reference lift).
         """
         d = self.drive
         t = self.x[L.T]
@@ -303,7 +398,8 @@ class Simulator:
         self._refresh()
 
     def advance(self, duration: float) -> int:
-        """Simulate ``duration`` seconds (rounded to whole physics steps). Returns the status
+        """Simulate ``duration`` seconds (rounded to whole physics steps, a half step to the even
+        count; at most ``MAX_STEPS`` steps a call, else ValueError). Returns the status
         (0 ok; 1 non-finite state; 2 singular iteration matrix; 3 energy created: the call's
         energy balance, :attr:`energy_balance`, shows energy no drive put in): after a failure
         the state is finite and further calls do nothing (after 1: the state the call started
@@ -317,21 +413,41 @@ class Simulator:
         about 1e-13 of the chamber pressures; a crane rocking on an edge amplifies that like any
         other perturbation. A given sequence of calls (as the envs make) is bit-identical.
         """
+        if isinstance(duration, (str, bytes, bool)) or duration is None:
+            raise ValueError(f"duration must be a number of seconds, got {duration!r}")
         if not math.isfinite(duration) or duration < 0:
             raise ValueError(f"duration must be finite and >= 0, got {duration!r}")
-        return self._run(int(round(duration / self.dt)), self._no_volts, False)
+        n = duration / self.dt
+        if n > MAX_STEPS:
+            most = MAX_STEPS * self.dt
+            raise ValueError(f"duration must be at most {most:.6g} s a call ({MAX_STEPS} steps), got {duration!r}")
+        return self._run(int(round(n)), self._no_volts, False)
 
     def control(self, voltages: np.ndarray, n_steps: int) -> int:
         """One control period: set the four valve voltages (V, within +-10 V) and run
         ``n_steps`` physics steps in one compiled call; :attr:`measures` then holds the named
         physical measures. Returns the status as :meth:`advance` does.
 
-        This is the doorway the environments step through. ``voltages`` must be a float64
-        array (4,) already checked finite and within range (the env clips its action);
-        :meth:`command_valves` is the checked form.
+        This is the doorway the environments step through: ``voltages`` a C-contiguous float64
+        array (4,) of finite values (the env clips its action; the compiled step saturates
+        them at +-10 V) and ``n_steps`` an integer in [0, ``MAX_STEPS``], else ValueError
+        (:meth:`command_valves` converts and clips any sequence).
         """
         if self.drive[L.DRIVE_MODE] != L.DRIVE_HYDRAULIC:
             raise ValueError("control needs the hydraulic drive: reset(..., drive='hydraulic')")
+        if (
+            type(voltages) is not np.ndarray
+            or voltages.dtype != np.float64
+            or voltages.shape != (4,)
+            or not voltages.flags.c_contiguous
+        ):
+            raise ValueError(f"voltages must be a contiguous float64 array of shape (4,) (V), got {voltages!r}")
+        if not np.isfinite(voltages).all():
+            raise ValueError(f"voltages must be finite, got {voltages!r}")
+        if isinstance(n_steps, (bool, np.bool_)) or not isinstance(n_steps, (int, np.integer)):
+            raise ValueError(f"n_steps must be an integer, got {n_steps!r}")
+        if not 0 <= n_steps <= MAX_STEPS:
+            raise ValueError(f"n_steps must be in [0, {MAX_STEPS}], got {n_steps!r}")
         return self._run(n_steps, voltages, True)
 
     _no_volts = np.zeros(4)
@@ -611,13 +727,23 @@ class Simulator:
         )
 
     def set_state(self, state: np.ndarray) -> None:
-        """Restore a state from :meth:`get_state` (same model; the parameters are not part of it)."""
+        """Restore a state from :meth:`get_state` (same model; the parameters are not part of
+        it). ValueError for one no run can reach: a non-finite entry (but a failure time, which
+        may be +inf), a quaternion that is not of unit length, a drive mode, status, contact
+        configuration, support mode or settled flag outside their codes, a negative payload."""
         s = np.asarray(state, dtype=float)
         if s.shape != (STATE_SIZE,):
             raise ValueError(f"state must have shape ({STATE_SIZE},) as get_state returns, got {s.shape}")
-        if np.any(np.isnan(s)):
-            raise ValueError("state holds NaN")
         a, b, c = L.NX, L.NX + L.ND, L.NX + L.ND + L.NC
+        _check_x(s[:a], "state")
+        if not np.all(np.isfinite(s[a:])):
+            raise ValueError("state's drive command, configuration and flags must be finite")
+        if s[a + L.DRIVE_MODE] not in (L.DRIVE_PASSIVE, L.DRIVE_IDEAL, L.DRIVE_HYDRAULIC):
+            raise ValueError(f"state's drive mode must be 0, 1 or 2, got {s[a + L.DRIVE_MODE]!r}")
+        if not np.all((s[b:c] == 0.0) | (s[b:c] == 1.0)):
+            raise ValueError("state's contact configuration entries must be 0 or 1")
+        if s[c + 1] not in (L.STATUS_OK, 1.0, 2.0, 3.0) or s[c + 2] not in (0.0, 1.0):
+            raise ValueError(f"state's status must be 0-3 and its settled flag 0 or 1, got {s[c + 1]!r}, {s[c + 2]!r}")
         mode = {v: k for k, v in _MODE_CODE.items()}.get(float(s[c]))
         if mode is None:
             raise ValueError(f"state's support mode code must be one of {sorted(_MODE_CODE.values())}, got {s[c]!r}")
@@ -635,8 +761,7 @@ class Simulator:
         x = np.asarray(x, dtype=float)
         if x.shape != (L.NX,):
             raise ValueError(f"x must have shape ({L.NX},), got {x.shape}")
-        if np.any(np.isnan(x)):
-            raise ValueError("x holds NaN")
+        _check_x(x, "x")
         self.x[:] = x
         self.status = L.STATUS_OK
         self._refresh()
