@@ -156,11 +156,14 @@ def load_sb3(path: str, env: Any, device: str = "cpu") -> SB3Policy:
     from agents.residual import check_residual
 
     residual = check_residual(hp.get("residual"))
-    obs_space, act_space = env.observation_space, env.action_space
+    # a Gymnasium vector env's spaces are batched: the model acts on one env's
+    obs_space = getattr(env, "single_observation_space", env.observation_space)
+    act_space = getattr(env, "single_action_space", env.action_space)
     if residual is not None:
         from agents.residual import _augmented_space
+        from agents.scripted import crane_env_of
 
-        obs_space = _augmented_space(env)
+        obs_space = _augmented_space(crane_env_of(env))
     if model.observation_space.shape != obs_space.shape or model.action_space.shape != act_space.shape:
         env_id = env_id or type(env).__name__
         raise ValueError(
@@ -192,7 +195,9 @@ def load_sb3(path: str, env: Any, device: str = "cpu") -> SB3Policy:
 
 
 def make_policy(name_or_path: str, env: Any, **kw):
-    """A policy with ``predict(obs, state, episode_start, deterministic)`` for ``env``.
+    """A policy with ``predict(obs, state, episode_start, deterministic)`` for ``env``: a crane
+    env (wrapped or not) or a vector env of them (this package's batched envs, Gymnasium's and
+    SB3's; the policy then acts on its batches, one row an env).
 
     Names: ``no-action``, ``stop``, ``raise-boom``, ``drop-load``, ``retract-raise`` (tilt
     responses, :mod:`agents.scripted`), ``lift`` and ``lift-limited`` (LiftOperator, alone or

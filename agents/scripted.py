@@ -35,14 +35,29 @@ def _structure_and_scales(env_or_structure: Any, scales: Any = None) -> tuple[di
         if scales is None:
             raise ValueError("pass the observation scales with an observation_structure")
         return dict(env_or_structure), np.asarray(scales, dtype=np.float64), None
-    env = env_or_structure
-    if hasattr(env, "get_attr") and not hasattr(env, "unwrapped"):  # SB3 VecEnv
-        base = env.get_attr("unwrapped", [0])[0]
-    else:
-        base = getattr(env, "unwrapped", env)
+    base = crane_env_of(env_or_structure)
     if not hasattr(base, "observation_structure"):
         raise ValueError(f"{type(base).__name__} has no observation_structure: not a crane env")
     return dict(base.observation_structure), np.asarray(base._obs_scale, dtype=np.float64), base
+
+
+def crane_env_of(env: Any) -> Any:
+    """The :class:`~crane_env.envs.crane.CraneEnv` behind ``env``: the env itself, the one a
+    Gymnasium wrapper holds, or a vector env's first sub-env (this package's batched envs,
+    Gymnasium's and SB3's vector envs, their wrappers; a subprocess env's through its pipe):
+    what an operator reads its observation layout, control period and crane from. Anything
+    else is returned as it is (the caller says what it lacks)."""
+    base = getattr(env, "unwrapped", env)
+    if hasattr(base, "observation_structure"):
+        return base
+    envs = getattr(base, "envs", None)  # CraneVectorEnv, CraneSB3VecEnv, SyncVectorEnv, DummyVecEnv
+    if isinstance(envs, (list, tuple)) and envs:
+        return getattr(envs[0], "unwrapped", envs[0])
+    if hasattr(base, "env_method"):  # an SB3 VecEnv of processes (SubprocVecEnv)
+        return base.get_attr("unwrapped", [0])[0]
+    if hasattr(base, "single_observation_space") and hasattr(base, "get_attr"):  # Gymnasium's AsyncVectorEnv
+        return base.get_attr("unwrapped")[0]
+    return base
 
 
 class ObservationReader:
@@ -109,14 +124,23 @@ class ScriptedOperator:
 
     def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
         o = np.asarray(obs, dtype=np.float64)
+        if o.ndim not in (1, 2) or o.shape[-1] != self.obs.n_obs:
+            raise ValueError(
+                f"observation must be ({self.obs.n_obs},) or a batch (n_envs, {self.obs.n_obs}), got shape {o.shape}"
+            )
+        if not np.isfinite(o).all():
+            raise ValueError("observation must be finite (a crane env's always is)")
         single = o.ndim == 1
         o = o.reshape(1, -1) if single else o
-        if o.shape[1] != self.obs.n_obs:
-            raise ValueError(f"observation must have {self.obs.n_obs} entries, got {o.shape[1]}")
         if len(self._memory) != o.shape[0]:
             self._memory = [{} for _ in range(o.shape[0])]
         if episode_start is not None:
-            for i, s in enumerate(np.asarray(episode_start, dtype=bool).reshape(-1)):
+            starts = np.asarray(episode_start, dtype=bool).reshape(-1)
+            if starts.size != o.shape[0]:
+                raise ValueError(
+                    f"episode_start must hold one flag per observation row ({o.shape[0]}), got {starts.size}"
+                )
+            for i, s in enumerate(starts):
                 if s:
                     self._memory[i] = {}
         a = np.clip(self._act(o, self._memory), -1.0, 1.0).astype(np.float32)

@@ -23,17 +23,26 @@ import gymnasium as gym
 
 class SafetyGymnasiumEnv(gym.Wrapper):
     """Safety-Gymnasium style env: ``step`` returns ``(obs, reward, cost, terminated, truncated,
-    info)`` with the cost from ``info[cost_key]`` (a KeyError names the key if the env has none).
+    info)`` with the cost from ``info[cost_key]`` (a KeyError names the key if the env has none:
+    at ``reset``, whose info reports the cost too, before any step has moved the env).
     ``reset`` returns ``(obs, info)`` as in Gymnasium (and Safety-Gymnasium)."""
 
     def __init__(self, env: gym.Env, cost_key: str = "cost"):
         super().__init__(env)
         self.cost_key = cost_key
 
-    def step(self, action):
-        obs, reward, terminated, truncated, info = self.env.step(action)
+    def _check(self, info: dict) -> None:
         if self.cost_key not in info:
             raise KeyError(f"the wrapped env's info has no {self.cost_key!r}: not a cost-reporting env")
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self._check(info)
+        return obs, info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._check(info)
         return obs, reward, float(info[self.cost_key]), terminated, truncated, info
 
 

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+import numbers
 import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
@@ -61,15 +62,21 @@ def _positive_int(name: str, v) -> int:
     return int(v)
 
 
-def _check_actions(actions, n: int, space) -> np.ndarray:
-    """The batch of actions as an array of shape (n,) + the single action's, all finite, else
-    ValueError (before any env moves: a bad row found by its env's step would come after the
-    rows before it had set their valves or dropped a load)."""
+def _check_actions(actions, n: int, space, rows: list[int] | None = None) -> np.ndarray:
+    """The batch of actions as an array of shape (n,) + the single action's, real numbers (an
+    object array of them as the single env takes it), finite in ``rows`` (None: every row; a
+    next-step autoreset ignores the resetting envs' rows, as Gymnasium's own vector envs do),
+    else ValueError (before any env moves: a bad row found by its env's step would come after
+    the rows before it had set their valves or dropped a load)."""
     a = np.asarray(actions)
     if a.shape != (n,) + space.shape:
         raise ValueError(f"actions must have shape {(n,) + space.shape} ({n} rows, one per env), got {a.shape}")
-    if a.dtype.kind not in "biuf" or not np.isfinite(a).all():
-        raise ValueError(f"actions must be finite numbers, got {actions!r}")
+    if a.dtype.kind == "O" and all(isinstance(x, numbers.Real) for x in a.flat):
+        a = a.astype(np.float64)
+    if a.dtype.kind not in "biuf":
+        raise ValueError(f"actions must be real numbers, got {actions!r}")
+    if not np.isfinite(a if rows is None else a[rows]).all():
+        raise ValueError(f"actions must be finite, got {actions!r}")
     return a
 
 
@@ -288,10 +295,10 @@ class CraneVectorEnv(VectorEnv):
         return tuple(e.render() for e in self.envs)
 
     def step(self, actions):
-        actions = _check_actions(actions, self.num_envs, self.single_action_space)
         items = []
         stepping = [i for i in range(self.num_envs) if not self._autoreset[i]]
         resetting = [i for i in range(self.num_envs) if self._autoreset[i]]
+        actions = _check_actions(actions, self.num_envs, self.single_action_space, stepping)
         # next-step autoreset: the envs that ended last step reset, on the threads beside the others' steps
         resets = [functools.partial(self._core.reset_one, i, None, None) for i in resetting]
         results = self._core.step_envs(stepping, actions[stepping], extra=resets)
@@ -339,8 +346,17 @@ class CraneVectorEnv(VectorEnv):
         return out
 
     def call(self, name: str, *args, **kwargs) -> tuple:
+        """Each sub-env's ``name`` (called with the arguments where it is a method). ``"reset"``
+        goes through the batch's own reset of each env, as Gymnasium's vector envs' call reaches
+        the TimeLimit: its time limit restarts and its pending autoreset is cleared."""
         out = []
-        for e in self.envs:
+        for i, e in enumerate(self.envs):
+            if name == "reset":
+                obs, info = self._core.reset_one(i, kwargs.get("seed"), kwargs.get("options"))
+                self._obs[i] = obs
+                self._autoreset[i] = self._term[i] = self._trunc[i] = False
+                out.append((obs, info))
+                continue
             attr = getattr(e, name)
             out.append(attr(*args, **kwargs) if callable(attr) else attr)
         return tuple(out)
@@ -351,8 +367,20 @@ class CraneVectorEnv(VectorEnv):
     def set_attr(self, name: str, values) -> None:
         if not isinstance(values, list | tuple):
             values = [values] * self.num_envs
+        if len(values) != self.num_envs:  # checked before any env changes, as SyncVectorEnv does
+            raise ValueError(f"values must be one value or {self.num_envs} (num_envs), got {len(values)}")
         for e, v in zip(self.envs, values, strict=True):
             setattr(e, name, v)
+
+    @property
+    def np_random_seed(self) -> tuple:
+        """The sub-envs' seeds (as Gymnasium's SyncVectorEnv gives them): env i's ``seed + i``."""
+        return self.get_attr("np_random_seed")
+
+    @property
+    def np_random(self) -> tuple:
+        """The sub-envs' generators (as SyncVectorEnv gives them)."""
+        return self.get_attr("np_random")
 
     def close_extras(self, **kwargs) -> None:
         core = getattr(self, "_core", None)  # None: __init__ raised (gymnasium 1.2's __del__ still closes)
@@ -383,6 +411,8 @@ if _SB3VecEnv is not None:
             self._core = _BatchCore(env_id, num_envs, n_threads, env_kwargs)
             first = self._core.first
             super().__init__(len(self._core.envs), first.observation_space, first.action_space)
+            # the sub-envs' metadata (render_fps: VecVideoRecorder's frame rate), as DummyVecEnv has it
+            self.metadata = {**self.metadata, **first.metadata}
             self._actions = None
             self._seeds: list[int | None] = [None] * self.num_envs
             self._options: list[dict] = [{} for _ in range(self.num_envs)]
@@ -393,6 +423,8 @@ if _SB3VecEnv is not None:
             return self._core.envs
 
         def seed(self, seed: int | None = None):
+            if seed is None:  # a drawn seed, logged and replayable, drawn as SB3's VecEnv.seed draws it
+                seed = int(np.random.randint(0, 2**32 - 1, dtype=np.uint32))  # noqa: NPY002 - np.random.seed seeds it
             self._seeds = _seeds(seed, self.num_envs)
             return self._seeds
 
@@ -444,6 +476,11 @@ if _SB3VecEnv is not None:
                 setattr(self.envs[i], attr_name, value)
 
         def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list:
+            """The sub-envs' method; ``"reset"`` through the batch's own reset of each env, so its
+            time limit restarts (as DummyVecEnv's reaches the TimeLimit)."""
+            if method_name == "reset":
+                seed, options = method_kwargs.get("seed"), method_kwargs.get("options")
+                return [self._core.reset_one(i, seed, options) for i in self._get_indices(indices)]
             return [
                 getattr(self.envs[i], method_name)(*method_args, **method_kwargs) for i in self._get_indices(indices)
             ]
