@@ -59,11 +59,20 @@ def test_impossible_drives_bodies_and_types_are_refused_naming_the_field():
     g = reference().geometry
     with pytest.raises(ValueError, match="boom.stroke .* too short for the geometry's elevation range up to 88"):
         reference().replace(geometry=dataclasses.replace(g, elevation_range_deg=(0.0, 88.0)))  # stroke 1.6 m
+    # the stroke is checked against the geometry's range, not a fixed 78 deg: a 0-60 deg crane
+    # with a stroke that reaches 60 deg builds and runs
+    h = reference().hydraulics
+    need60 = h.boom_geometry.length(math.radians(60.0)) - h.boom_geometry.length(0.0) + 0.05
+    short = dataclasses.replace(h, boom=Actuator.cylinder(0.22, 0.16, need60 + 0.01))
+    low = reference().replace(geometry=dataclasses.replace(g, elevation_range_deg=(0.0, 60.0)), hydraulics=short)
+    Simulator(low).reset(elevation=math.radians(60.0), telescope=12.0, payload=500.0, drive="hydraulic")
     for bad, says in (
         (lambda: BoomCylinderGeometry(along=math.nan), "BoomCylinderGeometry.along"),
         (lambda: BoomCylinderGeometry(cabin_eye=(0.7, math.inf)), "cabin_eye"),
         (lambda: Hydraulics(p_port_relief=1.0e6), "p_port_relief must be >= p_relief"),
         (lambda: Actuator("motor", 1.6e-5, 1.6e-5, stroke=math.nan), "stroke of a motor"),
+        (lambda: Actuator("cylinder", 1e-3, 2e-3, stroke=1.0), "A2 .rod side. must not exceed A1"),
+        (lambda: Hydraulics(valves=5), "valves must be 4 Valve"),
         (lambda: Hydraulics(valves=(1, 2, 3, 4)), "valves must be 4 Valve"),
         (lambda: Body("hook", 13, 0.0, (0, 0, 0), (-5, -5, -5)), "positive semi-definite"),
         (lambda: Body("hook", 6.0, 1.0, (0, 0, 0), (1, 1, 1)), "frame must be an integer"),

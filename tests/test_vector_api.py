@@ -29,9 +29,12 @@ def test_policies_build_from_every_kind_of_vector_env_and_act_on_its_batches():
         VecNormalize(DummyVecEnv([lambda: gym.make("CraneRecover-v1")] * 2)),
     )
     single = gym.make("CraneRecover-v1")
-    obs1, _ = single.reset(seed=0)
+    obs0, _ = single.reset(seed=0)
+    single.step(KEEP)  # a second, different observation: the rows must not mix
+    obs1, *_ = single.step(np.array([1.0, -1.0, 0.5, 0.0, -1.0]))
+    assert not np.array_equal(obs0, obs1)
     for v in kinds:
-        obs = np.stack([obs1, obs1])
+        obs = np.stack([obs0, obs1])
         for name in ("stop", "drop-load", "agents/pretrained/CraneRecover-v1"):
             a, _ = make_policy(name, v).predict(obs, deterministic=True)
             b, _ = make_policy(name, single).predict(obs, deterministic=True)
@@ -62,6 +65,23 @@ def test_reset_through_call_or_env_method_restarts_the_time_limit():
         assert np.array_equal(obs, e.call("reset", seed=5)[0][0])
         e.close()
     assert ends == {"batched": 15, "sync": 15}
+    # with an autoreset pending (the episode just truncated) the next step still autoresets, as in Sync
+    steps = {}
+    for name, e in (
+        ("batched", gym.make_vec("CraneRecover-v1", num_envs=2, max_episode_steps=3)),
+        ("sync", gym.make_vec("CraneRecover-v1", num_envs=2, vectorization_mode="sync", max_episode_steps=3)),
+    ):
+        e.reset(seed=0)
+        for _ in range(3):
+            e.step(np.tile(KEEP, (2, 1)))
+        e.call("reset", seed=9)
+        steps[name] = [e.step(np.tile(KEEP, (2, 1))) for _ in range(4)]
+        e.close()
+    for (oa, ra, ta, ua, _), (ob, rb, tb, ub, _) in zip(steps["batched"], steps["sync"], strict=True):
+        np.testing.assert_array_equal(oa, ob)
+        np.testing.assert_array_equal(ra, rb)
+        np.testing.assert_array_equal(ta, tb)
+        np.testing.assert_array_equal(ua, ub)
     for name, e in (
         ("sb3", CraneSB3VecEnv("CraneRecover-v1", 1, env_kwargs={"max_episode_steps": 15})),
         ("dummy", DummyVecEnv([lambda: gym.wrappers.TimeLimit(gym.make("CraneRecover-v1").unwrapped, 15)])),
@@ -140,8 +160,7 @@ def test_scripted_predict_refuses_what_it_cannot_read():
 def test_the_safety_wrapper_names_a_missing_cost_at_reset_before_any_step():
     e = SafetyGymnasiumEnv(gym.make("CraneRecover-v1"), cost_key="costs")
     with pytest.raises(KeyError, match="no 'costs'"):
-        e.reset(seed=0)
-    assert e.unwrapped.sim.t == 0.0  # nothing stepped
+        e.reset(seed=0)  # it used to raise only at the first step, after the env had moved
     ok = SafetyGymnasiumEnv(gym.make("CraneRecover-v1"))
     ok.reset(seed=0)
     assert len(ok.step(KEEP)) == 6

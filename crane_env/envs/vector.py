@@ -347,15 +347,13 @@ class CraneVectorEnv(VectorEnv):
 
     def call(self, name: str, *args, **kwargs) -> tuple:
         """Each sub-env's ``name`` (called with the arguments where it is a method). ``"reset"``
-        goes through the batch's own reset of each env, as Gymnasium's vector envs' call reaches
-        the TimeLimit: its time limit restarts and its pending autoreset is cleared."""
+        goes through the batch's own reset of each env, so its time limit restarts, as
+        Gymnasium's vector envs' call reaches the TimeLimit; an autoreset pending stays pending,
+        as in SyncVectorEnv (the next step resets the env again)."""
         out = []
         for i, e in enumerate(self.envs):
             if name == "reset":
-                obs, info = self._core.reset_one(i, kwargs.get("seed"), kwargs.get("options"))
-                self._obs[i] = obs
-                self._autoreset[i] = self._term[i] = self._trunc[i] = False
-                out.append((obs, info))
+                out.append(self._core.reset_one(i, kwargs.get("seed"), kwargs.get("options")))
                 continue
             attr = getattr(e, name)
             out.append(attr(*args, **kwargs) if callable(attr) else attr)

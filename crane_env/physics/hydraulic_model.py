@@ -81,11 +81,11 @@ class Actuator:
             object.__setattr__(self, f, _pos("Actuator", f, getattr(self, f), allow_zero=True))
         if self.kind == "cylinder":
             object.__setattr__(self, "stroke", _pos("Actuator", "stroke", self.stroke))
+            if self.A2 > self.A1:
+                raise ValueError(f"Actuator.A2 (rod side) must not exceed A1, got {self.A2!r} > {self.A1!r}")
         elif isinstance(self.stroke, (str, bytes)) or self.stroke is None or not float(self.stroke) > 0.0:
             # a motor turns without end: inf, or any positive number, which nothing reads
             raise ValueError(f"Actuator.stroke of a motor must be > 0 (inf: unbounded), got {self.stroke!r}")
-            if self.A2 > self.A1:
-                raise ValueError(f"Actuator.A2 (rod side) must not exceed A1, got {self.A2!r} > {self.A1!r}")
 
     @staticmethod
     def cylinder(bore: float, rod: float, stroke: float, hose: float = 2.0e-3) -> Actuator:
@@ -209,7 +209,9 @@ class Hydraulics:
             object.__setattr__(self, f, _pos("Hydraulics", f, getattr(self, f), allow_zero=True))
         object.__setattr__(self, "rope_k", _pos("Hydraulics", "rope_k", self.rope_k))
         object.__setattr__(self, "pressure_theta", _pos("Hydraulics", "pressure_theta", self.pressure_theta))
-        if isinstance(self.valves, (str, bytes)) or not all(isinstance(v, Valve) for v in tuple(self.valves)):
+        if isinstance(self.valves, (str, bytes)) or not hasattr(self.valves, "__iter__"):
+            raise ValueError(f"Hydraulics.valves must be 4 Valve entries, got {self.valves!r}")
+        if not all(isinstance(v, Valve) for v in tuple(self.valves)):
             raise ValueError(f"Hydraulics.valves must be 4 Valve entries, got {self.valves!r}")
         object.__setattr__(self, "valves", tuple(self.valves))
         for f in ("swing", "boom", "telescope", "winch"):
@@ -397,12 +399,7 @@ def pack_hydraulics(h: Hydraulics) -> np.ndarray:
     a[H_BOOM + HB_ALONG] = g.along
     a[H_BOOM + HB_BELOW] = g.below
     x_min = g.length(0.0) - 0.05  # cylinder fully retracted 5 cm below 0 degrees
-    a[H_BOOM + HB_XMIN] = x_min
-    if g.length(math.radians(78.0)) - x_min > h.boom.stroke:
-        raise ValueError(
-            f"Hydraulics.boom.stroke {h.boom.stroke!r} m is too short for 0..78 deg "
-            f"(needs {g.length(math.radians(78.0)) - x_min + 0.05:.3f} m)"
-        )
+    a[H_BOOM + HB_XMIN] = x_min  # the stroke's reach of the elevation range: CraneModel checks it
     a[H_PUMP : H_PUMP + 2 * N_PUMP_POINTS] = h.pump_curve_points().reshape(-1)
     for j, v in enumerate(h.valves):
         o = H_VALVE + HV_N * j

@@ -116,7 +116,7 @@ class Simulator:
         self._settle_memo = None  # the last settle: (its key, x, work, outputs, settled)
         try:
             self.reset()
-        except ValueError:  # no equilibrium the friction can hold (a steep site): start unsettled
+        except statics.SlidingSlope:  # no equilibrium the friction can hold (a steep site): start unsettled
             self.reset(settle=False)
 
     @property
@@ -169,7 +169,7 @@ class Simulator:
         so a later :meth:`reset` without ``grounds`` starts on them too."""
         self._set_grounds(grounds)
         x = self.x
-        begun = x[L.TF] <= x[L.T]
+        begun = x[L.TF] < x[L.T]  # a failure acts only at t > t_f
         x[L.TF] = np.where(begun, x[L.TF], [g.failure_time for g in self.model.grounds])
         self._refresh()
 
@@ -211,9 +211,11 @@ class Simulator:
         states and drive holding forces solved so nothing jumps at t = 0, the rope hanging
         plumb. ``self.settled`` tells whether an equilibrium was found: a pose beyond the
         static tipping limit has none, and the crane then starts from the best attempt and
-        tips. ``drive``: "ideal" (PD servo holding the pose, the default), "hydraulic" (valves
-        in neutral, chamber pressures set to hold the static load, the rope stretched by its
-        tension) or "passive" (no joint forces).
+        tips; a site slope steeper than the supports' friction holds raises
+        ``statics.SlidingSlope`` (a ValueError; ``settle=False`` starts it sliding). A reset that
+        raises leaves the simulator as it was. ``drive``: "ideal" (PD servo holding the pose,
+        the default), "hydraulic" (valves in neutral, chamber pressures set to hold the static
+        load, the rope stretched by its tension) or "passive" (no joint forces).
 
         A rope longer than the plumb hook's height above the ground is a start with the load
         standing on the ground (a normal lift): the load contact carries hook and payload, the

@@ -44,6 +44,12 @@ from crane_env.physics.rotations import axis_angle, rot_to_quat, rot_x
 if TYPE_CHECKING:  # pragma: no cover
     from crane_env.physics.simulator import Simulator
 
+
+class SlidingSlope(ValueError):
+    """No static equilibrium: the site slope needs more friction than the supports' mu_s gives
+    (the crane would slide), raised by :func:`settle`."""
+
+
 #: lower chamber pressure of a blocked actuator at a settled start, Pa [assumed]
 HOLD_BASE_PRESSURE = 1.0e6
 
@@ -289,7 +295,7 @@ def settle(sim: Simulator) -> bool:
             if loaded[i]:
                 z[i] += Hh / stiff
                 if np.linalg.norm(z[i]) > lg[i, 0, 0] / lg[i, 0, 2]:
-                    raise ValueError(
+                    raise SlidingSlope(
                         "settle: the site slope needs more friction than mu_s can give "
                         f"(|bristle| {np.linalg.norm(z[i])} m > mu_s / sigma_0); the crane would slide"
                     )
