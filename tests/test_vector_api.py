@@ -46,6 +46,14 @@ def test_policies_build_from_every_kind_of_vector_env_and_act_on_its_batches():
     lift.close()
 
 
+def _batched_and_sync(num_envs: int, max_episode_steps: int):
+    """(name, env) of the batched vector env and Gymnasium's SyncVectorEnv on the same id."""
+    return tuple(
+        (mode, gym.make_vec("CraneRecover-v1", num_envs=num_envs, max_episode_steps=max_episode_steps, **kw))
+        for mode, kw in (("batched", {}), ("sync", {"vectorization_mode": "sync"}))
+    )
+
+
 def test_reset_through_call_or_env_method_restarts_the_time_limit():
     """call("reset") / env_method("reset") reset the sub-env but left the batch's step counter,
     so the next episode was truncated after 5 steps where Gymnasium's and SB3's give 15."""
@@ -53,10 +61,7 @@ def test_reset_through_call_or_env_method_restarts_the_time_limit():
 
     act = KEEP[None]
     ends = {}
-    for name, e in (
-        ("batched", gym.make_vec("CraneRecover-v1", num_envs=1, max_episode_steps=15)),
-        ("sync", gym.make_vec("CraneRecover-v1", num_envs=1, vectorization_mode="sync", max_episode_steps=15)),
-    ):
+    for name, e in _batched_and_sync(1, 15):
         e.reset(seed=0)
         for _ in range(10):
             e.step(act)
@@ -67,10 +72,7 @@ def test_reset_through_call_or_env_method_restarts_the_time_limit():
     assert ends == {"batched": 15, "sync": 15}
     # with an autoreset pending (the episode just truncated) the next step still autoresets, as in Sync
     steps = {}
-    for name, e in (
-        ("batched", gym.make_vec("CraneRecover-v1", num_envs=2, max_episode_steps=3)),
-        ("sync", gym.make_vec("CraneRecover-v1", num_envs=2, vectorization_mode="sync", max_episode_steps=3)),
-    ):
+    for name, e in _batched_and_sync(2, 3):
         e.reset(seed=0)
         for _ in range(3):
             e.step(np.tile(KEEP, (2, 1)))
