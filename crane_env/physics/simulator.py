@@ -365,8 +365,8 @@ class Simulator:
         these rates; ``targets``: new reference positions (rad, rad, m, m) reached at once
         by the servo. The feed-forward holding forces of the last reset are kept while the
         drive is ideal; a switch to it from the hydraulic or the passive drive starts without
-        them (the servo then holds the pose by its stiffness, sagging by its static error:
-        about 1e-4 rad of the boom and 0.7 mm of rope for the 2 t reference lift).
+        them (the servo then holds the pose by its stiffness alone, sagging by its static
+        error under the load).
         """
         d = self.drive
         t = self.x[L.T]
