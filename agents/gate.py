@@ -47,6 +47,7 @@ import argparse
 import json
 import math
 import os
+import re
 import sys
 import time
 from dataclasses import dataclass
@@ -124,6 +125,9 @@ class GateNet:
         n = self.mean.shape[0]
         if self.std.shape != (n,) or not np.all(self.std > 0.0):
             raise ValueError("std must be positive, one per feature")
+        arrays = (self.mean, self.std, *self.weights, *self.biases)
+        if not all(np.all(np.isfinite(a)) for a in arrays):  # a NaN net never fires: the abort silently off
+            raise ValueError("the net's mean, std, weights and biases must be finite")
         if len(self.weights) != len(self.biases) or not self.weights:
             raise ValueError("weights and biases must pair up, one layer at least")
         for w, b in zip(self.weights, self.biases, strict=True):
@@ -159,7 +163,7 @@ class GateNet:
 
     @classmethod
     def from_arrays(cls, a: dict) -> GateNet:
-        n = sum(1 for k in a if k.startswith("w"))
+        n = sum(1 for k in a if re.fullmatch(r"w\d+", k))
         w = tuple(np.asarray(a[f"w{k}"], dtype=np.float64) for k in range(n))
         b = tuple(np.asarray(a[f"b{k}"], dtype=np.float64) for k in range(n))
         return cls(np.asarray(a["mean"], dtype=np.float64), np.asarray(a["std"], dtype=np.float64), w, b)
@@ -218,18 +222,44 @@ def is_gate_path(path: str) -> bool:
 def load_gate(folder: str, env: Any, threshold: float | None = None) -> AbortGate:
     """The :class:`AbortGate` saved in ``folder`` on its base operator for ``env`` (``threshold``
     overrides the chosen one)."""
-    from agents.policies import make_policy
+    from agents.policies import POLICY_NAMES, make_policy
 
-    with open(os.path.join(folder, "gate.json")) as f:
-        meta = json.load(f)
-    if meta.get("format") not in READABLE_GATE_FORMATS:
-        raise ValueError(f"{folder}: gate format {meta.get('format')!r}, this code reads {READABLE_GATE_FORMATS}")
-    with np.load(os.path.join(folder, "gate.npz")) as a:
-        net = GateNet.from_arrays(dict(a))
-    levers = {int(k): float(v) for k, v in meta["levers"].items()}
-    thr = meta["threshold"] if threshold is None else threshold
-    slew = float(meta["slew_s"]) if meta["format"] >= 2 else 0.0  # format 1: no swing
-    return AbortGate(make_policy(meta["base"], env), env, net=net, threshold=thr, levers=levers, slew_s=slew)
+    try:
+        with open(os.path.join(folder, "gate.json")) as f:
+            meta = json.load(f)
+        with np.load(os.path.join(folder, "gate.npz")) as a:
+            net = GateNet.from_arrays(dict(a))
+    except (ValueError, KeyError, TypeError) as e:  # not JSON, a missing or broken array
+        raise ValueError(f"{folder}: not a readable gate ({type(e).__name__}: {e})") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{folder}/gate.json must hold an object, got {type(meta).__name__}")
+    fmt = meta.get("format")
+    if isinstance(fmt, bool) or fmt not in READABLE_GATE_FORMATS:
+        raise ValueError(f"{folder}: gate format {fmt!r}, this code reads {READABLE_GATE_FORMATS}")
+    missing = [
+        k for k in ("base", "levers", "threshold", "features") + (("slew_s",) if fmt >= 2 else ()) if k not in meta
+    ]
+    if missing:
+        raise ValueError(f"{folder}/gate.json lacks {missing}")
+    if meta["base"] not in POLICY_NAMES or meta["base"] == "oracle":  # scripted (a folder: a gate over itself)
+        raise ValueError(f"{folder}/gate.json: base must be a scripted operator, got {meta['base']!r}")
+    try:
+        levers = {int(k): float(v) for k, v in dict(meta["levers"]).items()}
+        thr = float(meta["threshold"] if threshold is None else threshold)
+        slew = float(meta["slew_s"]) if fmt >= 2 else 0.0  # format 1: no swing
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{folder}/gate.json: levers, threshold or slew_s malformed ({e})") from None
+    gate = AbortGate(make_policy(meta["base"], env), env, net=net, threshold=thr, levers=levers, slew_s=slew)
+    names = feature_names(gate.obs.structure)
+    if list(meta["features"]) != names:  # the net reads its columns by position: they must be these
+        bad = next(
+            (i for i, (a, b) in enumerate(zip(meta["features"], names)) if a != b),
+            min(len(names), len(meta["features"])),
+        )
+        raise ValueError(
+            f"{folder}: the net was trained on other features than this env gives (first difference at column {bad})"
+        )
+    return gate
 
 
 # --- data ---------------------------------------------------------------------------------------

@@ -97,11 +97,46 @@ class OracleSettings:
     stop_at_top: bool = True
 
     def __post_init__(self):
+        for name in ("population", "elites", "pre_segments", "uniform_segments", "max_rollouts", "iterations", "seed"):
+            v = getattr(self, name)
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+                raise ValueError(f"OracleSettings.{name} must be an integer, got {v!r}")
+            object.__setattr__(self, name, int(v))
         for name in ("population", "elites", "pre_segments", "uniform_segments", "max_rollouts"):
-            if int(getattr(self, name)) < 1:
+            if getattr(self, name) < 1:
                 raise ValueError(f"OracleSettings.{name} must be >= 1, got {getattr(self, name)!r}")
-        if self.iterations < 0:
-            raise ValueError(f"OracleSettings.iterations must be >= 0, got {self.iterations!r}")
+        if self.iterations < 0 or self.seed < 0:
+            raise ValueError(f"OracleSettings.iterations and seed must be >= 0, got {self.iterations!r}, {self.seed!r}")
+        for name in ("init_std", "min_std", "smoothing"):
+            v = getattr(self, name)
+            if isinstance(v, (bool, str, bytes)) or v is None or not math.isfinite(float(v)):
+                raise ValueError(f"OracleSettings.{name} must be a finite number, got {v!r}")
+            object.__setattr__(self, name, float(v))
+        if not 0.0 < self.min_std <= self.init_std:
+            raise ValueError(
+                f"OracleSettings: 0 < min_std <= init_std required, got {self.min_std!r}, {self.init_std!r}"
+            )
+        if not 0.0 < self.smoothing <= 1.0:
+            raise ValueError(f"OracleSettings.smoothing must be in (0, 1], got {self.smoothing!r}")
+        for name in ("thresholds_deg", "time_offsets", "levels", "segment_offsets"):
+            vals = getattr(self, name)
+            if isinstance(vals, (str, bytes)) or not all(
+                isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) for v in vals
+            ):
+                raise ValueError(f"OracleSettings.{name} must be numbers, got {vals!r}")
+            if not all(math.isfinite(float(v)) for v in vals) or (not vals and name in ("levels", "segment_offsets")):
+                raise ValueError(
+                    f"OracleSettings.{name} must be finite numbers (levels and segments: one at least), got {vals!r}"
+                )
+        if not all(0.0 < v <= 1.0 for v in self.levels):
+            raise ValueError(f"OracleSettings.levels must lie in (0, 1] (of full lever), got {self.levels!r}")
+        if any(v < 0.0 for v in self.time_offsets):
+            raise ValueError(f"OracleSettings.time_offsets must be >= 0 s, got {self.time_offsets!r}")
+        seg = [float(v) for v in self.segment_offsets]
+        if seg[0] <= 0.0 or any(b <= a for a, b in zip(seg, seg[1:])):
+            raise ValueError(
+                f"OracleSettings.segment_offsets must be > 0 s and increasing, got {self.segment_offsets!r}"
+            )
         if self.elites > self.population:
             raise ValueError("OracleSettings.elites must be <= population")
         for t in self.thresholds_deg:
@@ -605,6 +640,13 @@ class OracleReplay:
         self.k = 0
 
     def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
+        if np.asarray(obs).ndim != 1:
+            raise ValueError("the oracle plays one scenario's sequence: one observation at a time, not a batch")
+        if len(self.actions) == 0:
+            raise RuntimeError(
+                "the oracle has no actions to play: it replays a scenario's searched sequence, which "
+                "evaluate.py loads (--policies ...,oracle); load(record['actions']) before an episode"
+            )
         if self.k >= len(self.actions):
             raise RuntimeError("the oracle's action sequence ended before the episode: not its scenario")
         a = self.actions[self.k]

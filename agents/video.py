@@ -33,6 +33,8 @@ def _int_list(text: str, what: str) -> list[int]:
         raise ValueError(f"{what} must be comma-separated integers, got {text!r}") from None
     if not out:
         raise ValueError(f"{what} names no episode")
+    if min(out) < 0 or len(set(out)) != len(out):  # a repeated seed would write over its own files
+        raise ValueError(f"{what} must be distinct integers >= 0, got {text!r}")
     return out
 
 
@@ -160,7 +162,7 @@ def record(args: argparse.Namespace) -> dict:
     if not fps > 0:
         raise ValueError("--fps must be > 0")
     os.makedirs(args.out, exist_ok=True)
-    caption = _Caption(args.width)
+    caption = _Caption(args.width + args.width % 2)  # the frames' padded width (_even)
     result: dict = {"env": env_id, "fps": fps, "width": args.width, "height": args.height, "episodes": []}
     for seed in seeds:
         obs, infos, frames, done = [], [], [], []

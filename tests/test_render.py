@@ -192,6 +192,10 @@ def test_render_fps_follows_the_control_period():
     env = gym.make("CraneRecover-v0", control_period=0.05)
     assert env.metadata["render_fps"] == 20 and env.unwrapped.metadata["render_fps"] == 20
     assert CraneEnv(control_period=0.5).metadata["render_fps"] == 2
+    # a period that does not divide a second: the exact rate (it was rounded: 2 s gave 1 fps, a
+    # video twice as fast as real time)
+    assert CraneEnv(control_period=2.0).metadata["render_fps"] == 0.5
+    assert CraneEnv(control_period=0.3).metadata["render_fps"] == pytest.approx(1 / 0.3, rel=1e-12)
     assert CraneEnv.metadata["render_fps"] == 10  # the class's default is left alone
     assert set(CraneEnv.metadata["render_modes"]) == {"human", "rgb_array"}
 

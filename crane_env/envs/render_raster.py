@@ -5,6 +5,7 @@ presets, the vector helpers, the box/prism face templates, the glyph cache and t
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING
 
@@ -42,8 +43,9 @@ class Camera:
     def __post_init__(self):
         for name in ("azimuth", "elevation", "fov", "zoom"):
             v = getattr(self, name)
-            if not isinstance(v, int | float) or not math.isfinite(v):
+            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
                 raise ValueError(f"Camera.{name} must be a finite number, got {v!r}")
+            object.__setattr__(self, name, float(v))
         if not -89.0 <= self.elevation <= 89.0:
             raise ValueError(f"Camera.elevation must be in [-89, 89] deg, got {self.elevation!r}")
         if not 0.1 <= self.zoom <= 20.0:
@@ -51,11 +53,19 @@ class Camera:
         if not 5.0 <= self.fov <= 120.0:
             raise ValueError(f"Camera.fov must be in [5, 120] deg, got {self.fov!r}")
         if self.distance is not None and not (
-            isinstance(self.distance, int | float) and math.isfinite(self.distance) and self.distance > 0
+            isinstance(self.distance, numbers.Real)
+            and not isinstance(self.distance, bool)
+            and math.isfinite(self.distance)
+            and self.distance > 0
         ):
             raise ValueError(f"Camera.distance must be > 0 m or None, got {self.distance!r}")
         if self.target is not None:
-            t = tuple(float(x) for x in self.target)
+            try:
+                t = tuple(float(x) for x in self.target)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"Camera.target must be 3 finite world coordinates or None, got {self.target!r}"
+                ) from None
             if len(t) != 3 or not all(math.isfinite(x) for x in t):
                 raise ValueError(f"Camera.target must be 3 finite world coordinates or None, got {self.target!r}")
             object.__setattr__(self, "target", t)
