@@ -313,7 +313,7 @@ class CraneEnv(gym.Env):
         self.render_height = check_size("render_height", render_height)
         self.camera = make_camera(camera)
         # one frame a control period, so a recorded video plays in real time: an int where the
-        # period divides a second (10 at 0.1 s), else the exact rate (1/3 at 0.3 s ...)
+        # period divides a second (10 at 0.1 s), else the exact rate (10/3 at 0.3 s, 0.5 at 2 s)
         fps = 1.0 / self.dt
         self.metadata = {**self.metadata, "render_fps": round(fps) if abs(fps - round(fps)) < 1e-9 * fps else fps}
 
