@@ -236,9 +236,7 @@ def load_gate(folder: str, env: Any, threshold: float | None = None) -> AbortGat
     fmt = meta.get("format")
     if isinstance(fmt, bool) or fmt not in READABLE_GATE_FORMATS:
         raise ValueError(f"{folder}: gate format {fmt!r}, this code reads {READABLE_GATE_FORMATS}")
-    missing = [
-        k for k in ("base", "levers", "threshold", "features") + (("slew_s",) if fmt >= 2 else ()) if k not in meta
-    ]
+    missing = [k for k in ("base", "levers", "threshold") + (("slew_s",) if fmt >= 2 else ()) if k not in meta]
     if missing:
         raise ValueError(f"{folder}/gate.json lacks {missing}")
     if meta["base"] not in POLICY_NAMES or meta["base"] == "oracle":  # scripted (a folder: a gate over itself)
@@ -251,7 +249,9 @@ def load_gate(folder: str, env: Any, threshold: float | None = None) -> AbortGat
         raise ValueError(f"{folder}/gate.json: levers, threshold or slew_s malformed ({e})") from None
     gate = AbortGate(make_policy(meta["base"], env), env, net=net, threshold=thr, levers=levers, slew_s=slew)
     names = feature_names(gate.obs.structure)
-    if list(meta["features"]) != names:  # the net reads its columns by position: they must be these
+    # the net reads its columns by position: those it was trained on (agents.gate records them)
+    # must be these
+    if "features" in meta and list(meta["features"]) != names:
         bad = next(
             (i for i, (a, b) in enumerate(zip(meta["features"], names)) if a != b),
             min(len(names), len(meta["features"])),
