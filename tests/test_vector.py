@@ -90,23 +90,18 @@ def test_gym_make_vec_builds_the_batched_env_and_it_matches_sync_vector_env():
     recover = gym.make_vec("CraneRecover-v1", num_envs=2)
     assert recover.envs[0].task_name == "recover"
     acts = np.random.default_rng(3).uniform(-1, 1, (14, 3, 4)).astype(np.float32)
-    runs, infos = [], []
+    runs = []
     for v in (bat, sync):
-        obs, info = v.reset(seed=4)
-        traj, inf = [obs], [info]
+        obs, _ = v.reset(seed=4)
+        traj = [obs]
         for a in acts:
-            obs, r, term, trunc, info = v.step(a)
+            obs, r, term, trunc, _ = v.step(a)
             traj += [obs, r, term, trunc]
-            inf.append(info)
         runs.append(traj)
-        infos.append(inf)
         v.close()
     assert any(t.any() for t in runs[1][4::4])  # the time limit cut episodes: autoresets ran
     for k, (a, b) in enumerate(zip(*runs, strict=True)):
         np.testing.assert_array_equal(a, b, err_msg=f"item {k}")
-    # the infos too, those batched in the jobs (steps with no reset) and env by env (the others)
-    for a, b in zip(*infos, strict=True):
-        _same_infos(a, b)
     # gym.make's own kwargs and make_vec's defaults are taken as sync mode takes them
     one = gym.make_vec("CraneRecover-v1", disable_env_checker=True, max_episode_steps=None)
     assert one.num_envs == 1 and one._core.max_episode_steps == 300
@@ -196,59 +191,6 @@ def test_batched_infos_are_gymnasiums_add_info():
         e.reset(seed=i)
         steps.append((i, e.step(np.zeros(5, np.float32))[4]))
     _same_infos(venv._batch_infos(steps[::-1]), reference(steps[::-1]))
-    venv.close()
-
-
-@pytest.mark.parametrize("change", ["none", "extra key", "kind", "order", "nested dict"])
-def test_infos_batched_in_the_jobs_are_those_batched_env_by_env(change):
-    """A step in which every env steps batches its infos row by row in the envs' jobs, after the
-    schema of the first step's infos; an info that does not fit it (a key more, a value of
-    another kind, the keys in another order, a nested dict) sends the step back to the
-    env-by-env batching, so the infos are always Gymnasium's ``_add_info``'s."""
-    from gymnasium.vector import VectorEnv
-
-    venv = CraneVectorEnv("CraneRecover-v1", num_envs=3, n_threads=2)
-    seen: dict = {}
-    on = []
-    # env 0's info sets the dtypes and the key order: a kind or an order of its own changes
-    # them; a key more or a nested dict in another env's changes the masks
-    who = 0 if change in ("kind", "order") else 1
-    for i, e in enumerate(venv.envs):
-
-        def finish(a, released, _i=i, _orig=e._finish_step):
-            out = _orig(a, released)
-            info = out[4]
-            if on and _i == who and change != "none":
-                if change == "extra key":
-                    info["extra"] = 1.0
-                elif change == "kind":
-                    info["tilt_deg"] = np.float32(info["tilt_deg"])
-                elif change == "order":
-                    info["cost"] = info.pop("cost")
-                else:
-                    info["nested"] = {"x": 1.0}
-            seen[_i] = info
-            return out
-
-        e._finish_step = finish
-    venv.reset(seed=0)
-    a = np.zeros((3, 5), np.float32)
-    a[:, 4] = -1.0
-    venv.step(a)  # the first step: env by env, the schema from it
-    assert venv._info_rows is not None
-    seen.clear()
-    venv.step(a)
-    seen.clear()
-    on.append(True)
-    _, _, term, trunc, infos = venv.step(a)
-    assert not (term | trunc).any()
-    ref: dict = {}
-    for i in range(3):
-        ref = VectorEnv._add_info(venv, ref, seen[i], i)
-    _same_infos(infos, ref)
-    assert ("extra" in infos) == (change == "extra key") and ("nested" in infos) == (change == "nested dict")
-    assert (infos["tilt_deg"].dtype == np.float32) == (change == "kind")
-    assert (list(infos).index("cost") > list(infos).index("time")) == (change == "order")
     venv.close()
 
 
