@@ -90,18 +90,22 @@ def test_gym_make_vec_builds_the_batched_env_and_it_matches_sync_vector_env():
     recover = gym.make_vec("CraneRecover-v1", num_envs=2)
     assert recover.envs[0].task_name == "recover"
     acts = np.random.default_rng(3).uniform(-1, 1, (14, 3, 4)).astype(np.float32)
-    runs = []
+    runs, infos = [], []
     for v in (bat, sync):
-        obs, _ = v.reset(seed=4)
-        traj = [obs]
+        obs, info = v.reset(seed=4)
+        traj, inf = [obs], [info]
         for a in acts:
-            obs, r, term, trunc, _ = v.step(a)
+            obs, r, term, trunc, info = v.step(a)
             traj += [obs, r, term, trunc]
+            inf.append(info)
         runs.append(traj)
+        infos.append(inf)
         v.close()
     assert any(t.any() for t in runs[1][4::4])  # the time limit cut episodes: autoresets ran
     for k, (a, b) in enumerate(zip(*runs, strict=True)):
         np.testing.assert_array_equal(a, b, err_msg=f"item {k}")
+    for a, b in zip(*infos, strict=True):  # the infos too: keys, order, dtypes, masks, values
+        _same_infos(a, b)
     # gym.make's own kwargs and make_vec's defaults are taken as sync mode takes them
     one = gym.make_vec("CraneRecover-v1", disable_env_checker=True, max_episode_steps=None)
     assert one.num_envs == 1 and one._core.max_episode_steps == 300
