@@ -198,6 +198,59 @@ def test_batched_infos_are_gymnasiums_add_info():
     venv.close()
 
 
+@pytest.mark.parametrize("change", ["none", "extra key", "kind", "order", "nested dict"])
+def test_infos_batched_in_the_jobs_are_those_batched_env_by_env(change):
+    """A step in which every env steps batches its infos row by row in the envs' jobs, after the
+    schema of the first step's infos; an info that does not fit it (a key more, a value of
+    another kind, the keys in another order, a nested dict) sends the step back to the
+    env-by-env batching, so the infos are always Gymnasium's ``_add_info``'s."""
+    from gymnasium.vector import VectorEnv
+
+    venv = CraneVectorEnv("CraneRecover-v1", num_envs=3, n_threads=2)
+    seen: dict = {}
+    on = []
+    # env 0's info sets the dtypes and the key order: a kind or an order of its own changes
+    # them; a key more or a nested dict in another env's changes the masks
+    who = 0 if change in ("kind", "order") else 1
+    for i, e in enumerate(venv.envs):
+
+        def finish(a, released, _i=i, _orig=e._finish_step):
+            out = _orig(a, released)
+            info = out[4]
+            if on and _i == who and change != "none":
+                if change == "extra key":
+                    info["extra"] = 1.0
+                elif change == "kind":
+                    info["tilt_deg"] = np.float32(info["tilt_deg"])
+                elif change == "order":
+                    info["cost"] = info.pop("cost")
+                else:
+                    info["nested"] = {"x": 1.0}
+            seen[_i] = info
+            return out
+
+        e._finish_step = finish
+    venv.reset(seed=0)
+    a = np.zeros((3, 5), np.float32)
+    a[:, 4] = -1.0
+    venv.step(a)  # the first step: env by env, the schema from it
+    assert venv._info_rows is not None
+    seen.clear()
+    venv.step(a)
+    seen.clear()
+    on.append(True)
+    _, _, term, trunc, infos = venv.step(a)
+    assert not (term | trunc).any()
+    ref: dict = {}
+    for i in range(3):
+        ref = VectorEnv._add_info(venv, ref, seen[i], i)
+    _same_infos(infos, ref)
+    assert ("extra" in infos) == (change == "extra key") and ("nested" in infos) == (change == "nested dict")
+    assert (infos["tilt_deg"].dtype == np.float32) == (change == "kind")
+    assert (list(infos).index("cost") > list(infos).index("time")) == (change == "order")
+    venv.close()
+
+
 def test_sb3_face_follows_the_single_env_across_resets_with_more_envs_than_threads():
     """Five envs on two threads, each thread taking the next env's step (and its reset on done)
     as it finishes its last: every env still follows the single env with its seed bit for bit,

@@ -443,9 +443,14 @@ class CraneEnv(gym.Env):
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
         if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {action!r}")
-        a = np.minimum(np.maximum(a, -1.0), 1.0)
         if self.scenario is None:
             raise RuntimeError("call reset() before step()")
+        return self._apply_action(a)
+
+    def _apply_action(self, a: np.ndarray) -> tuple[np.ndarray, bool, bool]:
+        """:meth:`_begin_step` after its checks: ``a`` a finite float64 array of the action's
+        shape (the vector env checks a batch of them at once), clipped here."""
+        a = np.minimum(np.maximum(a, -1.0), 1.0)
         if self._terminated and self.version >= 1:
             # v1: the terminal state is absorbing (no physics, no reward; see _finish_step)
             return a, False, False

@@ -1,17 +1,19 @@
 """Batched vector environments: N crane envs in one process, their physics stepped in parallel.
 
-Each control step checks every env's action and sets its valves first (Python; a bad action
-raises before any env moves), then runs one job per env on ``n_threads`` threads, each thread
-taking the next env as it finishes its last: the env's control period (one compiled call,
-:meth:`Simulator.control <crane_env.physics.Simulator.control>`, compiled ``nogil``), its
-observation, reward and info, and its reset where one is due (Python). The physics releases the
-GIL, so one thread's Python (a reset's statics above all: 3-17 ms against 0.25-0.7 ms of
-physics a step) runs beside the other threads' physics, with no pickling and no inter-process
-traffic. With no more envs than threads (nothing to overlap the Python with) the threads run
-the physics only and the calling thread the rest, which hands the GIL over less often. Each
-sub-env is the same :class:`~crane_env.envs.crane.CraneEnv` as ``gym.make``
-gives, seeded ``seed + i``, and a job touches its own env only, so env ``i`` of a batch follows
-the single env with that seed bit for bit, whichever thread ran it.
+Each control step checks the batch of actions at once (their shape, real numbers, finite: a bad
+action raises before any env moves), then runs one job per env on ``n_threads`` threads, each
+thread taking the next env as it finishes its last: the env's action (clipping, a release), its
+control period (one compiled call, :meth:`Simulator.control
+<crane_env.physics.Simulator.control>`, compiled ``nogil``), its observation, reward and info,
+its row of the batch's buffers (and of the Gymnasium face's batched infos), and its reset where
+one is due (Python). The physics releases the GIL, so one thread's Python (a reset's statics
+above all: 3-17 ms against 0.25-0.7 ms of physics a step) runs beside the other threads'
+physics, with no pickling and no inter-process traffic, and what the calling thread does alone
+between the jobs is a few array allocations. With no more envs than threads (nothing to overlap
+the Python with) the threads run the physics only and the calling thread the rest, which hands
+the GIL over less often. Each sub-env is the same :class:`~crane_env.envs.crane.CraneEnv` as
+``gym.make`` gives, seeded ``seed + i``, and a job touches its own env only, so env ``i`` of a
+batch follows the single env with that seed bit for bit, whichever thread ran it.
 
 Two faces over one core:
 
@@ -162,43 +164,51 @@ class _BatchCore:
         return results
 
     def step_envs(self, idx: list[int], actions: np.ndarray, after=None, extra: list | None = None) -> list:
-        """Step the envs ``idx`` (actions row k for env idx[k]). Every action is checked and
-        set first (a bad one raises before any env moves), then each env's physics,
-        observation, reward and info run as one job on the threads (:meth:`run_jobs`).
-        ``after(i, result)``, if given, runs in the same job on its result (a reset on done);
-        ``extra`` jobs (resets) run on the threads beside them, their results first."""
+        """Step the envs ``idx`` (actions row k for env idx[k], checked already by
+        :func:`_check_actions`: the shape, real numbers, finite). Every env is checked to have
+        been reset first (none moves before), then each env's action, physics, observation,
+        reward and info run as one job on the threads (:meth:`run_jobs`). ``after(i,
+        result)``, if given, runs in the same job on its result (a reset on done, the batch's
+        buffers); ``extra`` jobs (resets) run on the threads beside them, their results first."""
         self._check_open()
         for i in idx:  # every env ready before any moves (a begun step may already drop a load)
             if self.envs[i].scenario is None:
                 raise RuntimeError(f"env {i} was never reset: call reset() before step()")
-        pre = [self.envs[i]._begin_step(actions[k]) for k, i in enumerate(idx)]
-
-        def physics(k: int, i: int) -> None:
-            e = self.envs[i]
-            if pre[k][2]:
-                e.sim.control(e._volts, e.frame_skip)
-
-        def finish(k: int, i: int):
-            a, released, _ = pre[k]
-            obs, r, term, trunc, info = self.envs[i]._finish_step(a, released)
-            self.elapsed[i] += 1
-            trunc = bool(trunc or self.elapsed[i] >= self.max_episode_steps)
-            out = (obs, r, term, trunc, info)
-            return after(i, out) if after is not None else out
-
         extra = list(extra or [])
         if len(idx) + len(extra) <= self.n_threads:
             # a job per thread at most: nothing to overlap the Python with but the others'
             # physics, so the threads run the physics only and this thread the rest (fewer
             # hand-offs of the GIL)
+            pre = [self.envs[i]._begin_step(actions[k]) for k, i in enumerate(idx)]
+
+            def physics(k: int, i: int) -> None:
+                e = self.envs[i]
+                if pre[k][2]:
+                    e.sim.control(e._volts, e.frame_skip)
+
             self.run_jobs([functools.partial(physics, k, i) for k, i in enumerate(idx)])
-            return [j() for j in extra] + [finish(k, i) for k, i in enumerate(idx)]
+            return [j() for j in extra] + [self._finish(i, pre[k], after) for k, i in enumerate(idx)]
+
+        actions = actions.astype(np.float64, copy=False)
 
         def job(k: int, i: int):
-            physics(k, i)
-            return finish(k, i)
+            # the action's clipping and release in the job too (the batch's actions were
+            # checked before any job ran, as _begin_step checks one)
+            e = self.envs[i]
+            pre = e._apply_action(actions[k])
+            if pre[2]:
+                e.sim.control(e._volts, e.frame_skip)
+            return self._finish(i, pre, after)
 
         return self.run_jobs(extra + [functools.partial(job, k, i) for k, i in enumerate(idx)])
+
+    def _finish(self, i: int, pre: tuple, after):
+        a, released, _ = pre
+        obs, r, term, trunc, info = self.envs[i]._finish_step(a, released)
+        self.elapsed[i] += 1
+        trunc = bool(trunc or self.elapsed[i] >= self.max_episode_steps)
+        out = (obs, r, term, trunc, info)
+        return after(i, out) if after is not None else out
 
     def close(self) -> None:
         self.closed = True
@@ -218,6 +228,86 @@ def _seeds(seed, n: int) -> list[int | None]:
     if len(seeds) != n:
         raise ValueError(f"seed must be an int or {n} seeds, got {len(seeds)}")
     return seeds
+
+
+class _InfoRows:
+    """The batched infos of a step in which every env steps, filled row by row in the envs' jobs
+    (on the threads, beside the other envs' physics) instead of env by env after them.
+
+    The schema is a batched step's (:meth:`CraneVectorEnv._batch_infos`): its keys in order and,
+    per key, the kind of value that set its array's dtype (Gymnasium's ``_add_info`` takes it
+    from the first env's value: a Python or numpy scalar's type, an array's shape and dtype,
+    else objects). A step's infos are batched here only where every env's info has exactly
+    those keys in that order and every value that kind, so the arrays, their dtypes and the
+    ``_key`` masks (all True) are those the env-by-env batching gives; otherwise
+    :meth:`batch` returns None and the caller batches them env by env."""
+
+    def __init__(self, keys: tuple, kinds: tuple, n: int):
+        self.keys, self.kinds, self.n = keys, kinds, n
+        self._mask_keys = {key: f"_{key}" for key in keys}
+        self._cols: list = []
+        self._ok = True
+
+    @staticmethod
+    def kind(value):
+        """The kind of ``value`` that fixes its array (None: batched otherwise, a nested dict)."""
+        t = type(value)
+        if t in (int, float, bool) or issubclass(t, np.number):
+            return t
+        if isinstance(value, np.ndarray):
+            return (value.shape, value.dtype)
+        return None if isinstance(value, dict) else object
+
+    @classmethod
+    def of(cls, info: dict, n: int) -> _InfoRows | None:
+        """The schema of the first env's ``info`` in a step batched env by env (it fixed the
+        dtypes there), or None where these infos are batched otherwise (a nested dict,
+        ``final_obs``, a key that could be a mask's)."""
+        kinds = tuple(cls.kind(v) for v in info.values())
+        if any(k is None for k in kinds) or any(key == "final_obs" or key.startswith("_") for key in info):
+            return None
+        return cls(tuple(info), kinds, n)
+
+    def start(self) -> _InfoRows:
+        """Fresh arrays for a step (the infos returned are the caller's to keep)."""
+        n = self.n
+        cols = []
+        for k in self.kinds:
+            if k is object:
+                cols.append(np.full(n, fill_value=None, dtype=object))
+            elif isinstance(k, tuple):
+                cols.append(np.zeros((n, *k[0]), dtype=k[1]))
+            else:
+                cols.append(np.zeros(n, dtype=k))
+        self._cols = cols
+        self._ok = True
+        return self
+
+    def put(self, i: int, info: dict) -> None:
+        """Env i's info into row i (in its job), or mark the step as one to batch env by env."""
+        if not self._ok:
+            return
+        if len(info) != len(self.keys):
+            self._ok = False
+            return
+        kind = self.kind
+        for (key, value), skey, k, arr in zip(info.items(), self.keys, self.kinds, self._cols, strict=True):
+            vk = kind(value)
+            if key != skey or not (vk is k or vk == k):
+                self._ok = False
+                return
+            arr[i] = value
+
+    def batch(self) -> dict | None:
+        """The step's batched infos, or None: an env's info did not fit the schema."""
+        if not self._ok:
+            return None
+        out: dict = {}
+        masks = np.ones((len(self.keys), self.n), dtype=np.bool_)  # a row each (one allocation)
+        for key, arr, mask in zip(self.keys, self._cols, masks, strict=True):
+            out[key] = arr
+            out[self._mask_keys[key]] = mask
+        return out
 
 
 class CraneVectorEnv(VectorEnv):
@@ -254,6 +344,7 @@ class CraneVectorEnv(VectorEnv):
         self._term = np.zeros(self.num_envs, dtype=bool)
         self._trunc = np.zeros(self.num_envs, dtype=bool)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._info_rows: _InfoRows | None = None  # the step infos' schema, from the first step
 
     @property
     def envs(self) -> list[CraneEnv]:
@@ -295,26 +386,38 @@ class CraneVectorEnv(VectorEnv):
         return tuple(e.render() for e in self.envs)
 
     def step(self, actions):
-        items = []
         stepping = [i for i in range(self.num_envs) if not self._autoreset[i]]
         resetting = [i for i in range(self.num_envs) if self._autoreset[i]]
         actions = _check_actions(actions, self.num_envs, self.single_action_space, stepping)
+        # a step of every env with the infos of the steps before: their batching in the jobs
+        rows = self._info_rows.start() if self._info_rows is not None and not resetting else None
+
+        def after(i: int, out: tuple) -> tuple:
+            obs, r, term, trunc, info = out
+            self._obs[i] = obs
+            self._rewards[i] = r
+            self._term[i] = term
+            self._trunc[i] = trunc
+            if rows is not None:
+                rows.put(i, info)
+            return out
+
         # next-step autoreset: the envs that ended last step reset, on the threads beside the others' steps
         resets = [functools.partial(self._core.reset_one, i, None, None) for i in resetting]
-        results = self._core.step_envs(stepping, actions[stepping], extra=resets)
+        results = self._core.step_envs(stepping, actions[stepping], after=after, extra=resets)
+        items = []
         for i, (obs, info) in zip(resetting, results[: len(resetting)], strict=True):
             self._obs[i] = obs
             self._rewards[i] = 0.0
             self._term[i] = self._trunc[i] = False
             items.append((i, info))
-        for i, (obs, r, term, trunc, info) in zip(stepping, results[len(resetting) :], strict=True):
-            self._obs[i] = obs
-            self._rewards[i] = r
-            self._term[i] = term
-            self._trunc[i] = trunc
-            items.append((i, info))
         self._autoreset = self._term | self._trunc
-        infos = self._batch_infos(items)
+        infos = rows.batch() if rows is not None else None
+        if infos is None:  # a reset among them, or an info unlike the schema's: env by env
+            items += [(i, out[4]) for i, out in zip(stepping, results[len(resetting) :], strict=True)]
+            infos = self._batch_infos(items)
+            if not resetting:  # the schema from this step's infos (the first, or infos that changed)
+                self._info_rows = _InfoRows.of(items[0][1], self.num_envs)
         return self._obs.copy(), self._rewards.copy(), self._term.copy(), self._trunc.copy(), infos
 
     def _batch_infos(self, items: list[tuple[int, dict]]) -> dict:
