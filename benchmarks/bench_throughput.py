@@ -35,6 +35,13 @@ threads. ``physics alone, 8 (32) envs, 2 threads in lockstep / 1 thread`` (:func
 the same physics on the batched env's scheduler, every env's control step done before the next
 one starts, as a vector env's step must: the ceiling of the batched env, below the free-running
 one by what the wait at the end of each step costs.
+
+``busy share of the threads`` (the batched env on 2 threads, and the lockstep physics): the
+threads' CPU time over twice the wall time, median over the repeats. The host's load moves a
+run's CPU and wall time together, so this share moves far less than steps per second or the
+ratios do: it says how much of the two cores the batched env leaves idle (each step's wait for
+its last job, the threads' hand-overs, the GIL, the calling thread's part alone), and the
+lockstep physics' share is its ceiling.
 """
 
 from __future__ import annotations
@@ -148,12 +155,34 @@ def _time_vec(venv, acts: np.ndarray, reset) -> float:
     return acts.shape[0] * acts.shape[1] / wall
 
 
-def batched(acts: np.ndarray, threads: int, seed: int = 0) -> float:
-    """Env steps per second (all envs together) of the batched Gymnasium vector env."""
+def _threads_cpu(core) -> float:
+    """CPU seconds used so far by the calling thread and by a batched core's pool thread (cores
+    of at most 2 threads: one pool thread, so the probe runs on it)."""
+    if core._pool is not None and core.n_threads > 2:
+        raise ValueError("_threads_cpu reads one pool thread: n_threads must be 1 or 2")
+    other = core._pool.submit(time.thread_time).result() if core._pool is not None else 0.0
+    return time.thread_time() + other
+
+
+def batched(acts: np.ndarray, threads: int, seed: int = 0, busy: list | None = None) -> float:
+    """Env steps per second (all envs together) of the batched Gymnasium vector env. With
+    ``busy`` (a list), the threads' busy share of the run is appended to it: their CPU time over
+    ``threads`` x the wall time (1 where no thread ever waits; the idle rest is the wait at the end
+    of each step, the hand-overs and the GIL). Unlike steps per second it hardly moves with the
+    host's speed, which moves both CPU and wall time."""
     from crane_env.envs.vector import CraneVectorEnv
 
     venv = CraneVectorEnv(ENV_ID, num_envs=acts.shape[1], n_threads=threads)
-    return _time_vec(venv, acts, lambda: venv.reset(seed=seed))
+    venv.reset(seed=seed)
+    c0 = _threads_cpu(venv._core)
+    t0 = time.perf_counter()
+    for a in acts:
+        venv.step(a)
+    wall = time.perf_counter() - t0
+    if busy is not None:
+        busy.append((_threads_cpu(venv._core) - c0) / (venv.n_threads * wall))
+    venv.close()
+    return acts.shape[0] * acts.shape[1] / wall
 
 
 def subproc(acts: np.ndarray, seed: int = 0) -> float:
@@ -258,7 +287,9 @@ def threaded_physics(n_controls: int, repeats: int, num_sims: int = 8, seed: int
         return _paired_ratios(run, 2, 1, repeats, "threaded_physics: one and two threads ended in different states")
 
 
-def lockstep_physics(n_controls: int, repeats: int, num_sims: int = 8, seed: int = 0) -> tuple[float, float, float]:
+def lockstep_physics(
+    n_controls: int, repeats: int, num_sims: int = 8, seed: int = 0, busy: list | None = None
+) -> tuple[float, float, float]:
     """The physics alone of ``num_sims`` envs on two threads in lockstep, as the batched env
     steps them: every control step one job per env (its ``Simulator.control``) on the batched
     env's own scheduler (``_BatchCore.run_jobs``: each thread takes the next env as it finishes
@@ -267,7 +298,8 @@ def lockstep_physics(n_controls: int, repeats: int, num_sims: int = 8, seed: int
     end of each control step costs (the last job's tail, the threads' hand-offs): the ceiling of
     a vector env, whose step returns every env's result, with no Python around the physics.
     Median and min-max over ``repeats`` back-to-back pairs; the end states are checked
-    bit-identical."""
+    bit-identical. With ``busy`` (a list), each two-thread run's busy share of the threads
+    (:func:`batched`) is appended to it."""
     import copy
     import functools
 
@@ -279,6 +311,7 @@ def lockstep_physics(n_controls: int, repeats: int, num_sims: int = 8, seed: int
 
         def run(threads: int):
             sims = [copy.deepcopy(x) for x in start]
+            c0 = _threads_cpu(core)
             t0 = time.perf_counter()
             if threads == 1:
                 for i in range(num_sims):
@@ -287,7 +320,10 @@ def lockstep_physics(n_controls: int, repeats: int, num_sims: int = 8, seed: int
             else:
                 for k in range(n_controls):
                     core.run_jobs([functools.partial(sims[i].control, volts[k, i], fs) for i in range(num_sims)])
-            return time.perf_counter() - t0, sims
+            wall = time.perf_counter() - t0
+            if busy is not None and threads == 2:
+                busy.append((_threads_cpu(core) - c0) / (2 * wall))
+            return wall, sims
 
         return _paired_ratios(run, 2, 1, repeats, "lockstep_physics: one and two threads ended in different states")
     finally:
@@ -426,14 +462,14 @@ def main(argv=None) -> int:
     for k, threads, kind in configs:
         acts = _streams(k, max(1, n // k), dim, 0)
         name = f"batched, {k} envs, {threads} thread(s)" if kind == "batched" else f"SubprocVecEnv, {k} envs"
-        vs, ratios = [], []
+        vs, ratios, busy = [], [], []
         for r in range(args.repeats):
             pair = []
             for which in ("ref", "vec") if r % 2 == 0 else ("vec", "ref"):
                 if which == "ref":
                     pair.append(("ref", same_work(acts, "next" if kind == "batched" else "same")))
                 else:
-                    pair.append(("vec", batched(acts, threads) if kind == "batched" else subproc(acts)))
+                    pair.append(("vec", batched(acts, threads, busy=busy) if kind == "batched" else subproc(acts)))
             d = dict(pair)
             vs.append(d["vec"])
             ratios.append(d["vec"] / d["ref"])
@@ -441,6 +477,8 @@ def main(argv=None) -> int:
         put(f"{name} / one env, same work", float(np.median(ratios)))
         if args.repeats > 1:
             print(f"{name} / one env, same work, min-max over {args.repeats}: {min(ratios):.2f}-{max(ratios):.2f}")
+        if busy and threads == 2:
+            put(f"{name}, busy share of the threads", float(np.median(busy)))
     med, lo, hi = interleaved_physics(max(20, n // 10), max(3, args.repeats))
     put("physics of 2 envs in turns / one after the other", med)
     print(f"physics of 2 envs in turns / one after the other, min-max: {lo:.2f}-{hi:.2f}")
@@ -449,9 +487,11 @@ def main(argv=None) -> int:
     print(f"physics alone, 8 envs, 2 threads / 1 thread, min-max: {lo:.2f}-{hi:.2f}")
     for k in (8, 32):  # the same physics in all as threaded_physics's
         name = f"physics alone, {k} envs, 2 threads in lockstep / 1 thread"
-        med, lo, hi = lockstep_physics(max(10, n * 8 // (20 * k)), max(3, args.repeats), num_sims=k)
+        busy = []
+        med, lo, hi = lockstep_physics(max(10, n * 8 // (20 * k)), max(3, args.repeats), num_sims=k, busy=busy)
         put(name, med)
         print(f"{name}, min-max: {lo:.2f}-{hi:.2f}")
+        put(f"physics alone, {k} envs, 2 threads in lockstep, busy share of the threads", float(np.median(busy)))
     h = hopper(n)
     if h is None:
         print("Hopper-v5: mujoco not installed (pip install -e '.[bench]')")

@@ -338,6 +338,9 @@ def test_throughput_and_scaling_benchmarks_run_and_print_their_figures():
     assert re.search(r"^physics alone, 8 envs, 2 threads / 1 thread: [0-9.]+$", out, re.M), out
     for k in (8, 32):
         assert re.search(rf"^physics alone, {k} envs, 2 threads in lockstep / 1 thread: [0-9.]+$", out, re.M), out
+        for name in (f"physics alone, {k} envs, 2 threads in lockstep", f"batched, {k} envs, 2 thread(s)"):
+            share = re.search(rf"^{re.escape(name)}, busy share of the threads: ([0-9.]+)$", out, re.M)
+            assert share and 0.0 < float(share.group(1)) <= 1.0 + 1e-6, out
     assert re.search(r"^physics of 2 envs in turns / one after the other: [0-9.]+$", out, re.M), out
     out = run("bench_scaling.py")
     for name in ("two free processes", "SubprocVecEnv, 1 env", "SubprocVecEnv, 2 envs", "batched, 2 envs, 2 threads"):
