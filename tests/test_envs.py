@@ -294,9 +294,9 @@ def test_bench_env_runs_and_prints_its_figures():
 
 @pytest.mark.slow
 def test_throughput_and_scaling_benchmarks_run_and_print_their_figures():
-    """bench_throughput (vector envs against one env doing the same work, PPO end to end) and
-    bench_scaling (the SubprocVecEnv diagnosis) run in their smoke-test mode and print every
-    figure they name."""
+    """bench_throughput (vector envs against one env doing the same work, PPO end to end),
+    bench_batched_waits (where the batched env's threads wait) and bench_scaling (the
+    SubprocVecEnv diagnosis) run in their smoke-test mode and print every figure they name."""
     import re
     import subprocess
     import sys
@@ -342,6 +342,18 @@ def test_throughput_and_scaling_benchmarks_run_and_print_their_figures():
             share = re.search(rf"^{re.escape(name)}, busy share of the threads: ([0-9.]+)$", out, re.M)
             assert share and 0.0 < float(share.group(1)) <= 1.0 + 1e-6, out
     assert re.search(r"^physics of 2 envs in turns / one after the other: [0-9.]+$", out, re.M), out
+    r = subprocess.run(
+        [sys.executable, str(root / "benchmarks" / "bench_batched_waits.py"), "--steps", "60", "--envs", "4"],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=root,
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    for name in ("busy share of the threads", "pool thread's start us a step", "tail us a step", "resets per step"):
+        assert re.search(rf"^4 envs, {re.escape(name)}: [0-9.]+$", r.stdout, re.M), r.stdout
+    share = float(re.search(r"^4 envs, busy share of the threads: ([0-9.]+)$", r.stdout, re.M).group(1))
+    assert 0.0 < share <= 1.0 + 1e-6, r.stdout
     out = run("bench_scaling.py")
     for name in ("two free processes", "SubprocVecEnv, 1 env", "SubprocVecEnv, 2 envs", "batched, 2 envs, 2 threads"):
         assert re.search(rf"^{re.escape(name)} / one env: [0-9.]+$", out, re.M), out

@@ -37,6 +37,7 @@ import functools
 import itertools
 import numbers
 import os
+import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -104,6 +105,10 @@ class _BatchCore:
         # the calling thread takes jobs too, the pool's n_threads - 1 the others
         self._pool = ThreadPoolExecutor(self.n_threads - 1) if self.n_threads > 1 else None
         self.elapsed = np.zeros(n, dtype=np.int64)
+        #: a list to record run_jobs' times in (benchmarks/bench_batched_waits.py), or None: per
+        #: call with more jobs than threads, a dict of perf_counter times ("submitted",
+        #: "returned", and each thread's "<who> start" / "<who> end", who "caller" or "pool j")
+        self.trace: list | None = None
         self.first = self.envs[0]
         self.closed = False
 
@@ -141,24 +146,36 @@ class _BatchCore:
             return results
         counter = itertools.count()  # next() is atomic under the GIL
         failed: list[BaseException] = []
+        traced = self.trace is not None
+        marks: dict[str, float] = {}
 
-        def worker() -> None:
-            while not failed:
-                k = next(counter)
-                if k >= n:
-                    return
-                try:
-                    results[k] = jobs[k]()
-                except BaseException as exc:  # stop the others, re-raised below
-                    failed.append(exc)
-                    raise
+        def worker(who: str) -> None:
+            if traced:
+                marks[f"{who} start"] = time.perf_counter()
+            try:
+                while not failed:
+                    k = next(counter)
+                    if k >= n:
+                        return
+                    try:
+                        results[k] = jobs[k]()
+                    except BaseException as exc:  # stop the others, re-raised below
+                        failed.append(exc)
+                        raise
+            finally:
+                if traced:
+                    marks[f"{who} end"] = time.perf_counter()
 
-        futures = [self._pool.submit(worker) for _ in range(self.n_threads - 1)]  # n > n_threads here
+        t0 = time.perf_counter() if traced else 0.0
+        futures = [self._pool.submit(worker, f"pool {j}") for j in range(self.n_threads - 1)]  # n > n_threads here
         try:
-            worker()
+            worker("caller")
         finally:  # never leave a worker stepping an env the caller goes on to use
             for f in futures:
                 f.exception()
+        if traced:
+            marks["submitted"], marks["returned"] = t0, time.perf_counter()
+            self.trace.append(marks)
         if failed:
             raise failed[0]
         return results
