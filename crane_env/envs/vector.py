@@ -217,7 +217,15 @@ class _BatchCore:
                 e.sim.control(e._volts, e.frame_skip)
             return self._finish(i, pre, after)
 
-        return self.run_jobs(extra + [functools.partial(job, k, i) for k, i in enumerate(idx)])
+        steps = [functools.partial(job, k, i) for k, i in enumerate(idx)]
+        if not extra or not steps:
+            return self.run_jobs(extra + steps)
+        # a step first, then the resets, then the other steps: the calling thread takes the first
+        # step (its Python short, then its physics without the GIL), so the pool's thread starts
+        # at once on a reset (a reset taken first held the GIL the pool's thread needs to start)
+        out = self.run_jobs(steps[:1] + extra + steps[1:])
+        ne = len(extra)
+        return out[1 : 1 + ne] + out[:1] + out[1 + ne :]
 
     def _finish(self, i: int, pre: tuple, after):
         a, released, _ = pre
