@@ -90,18 +90,25 @@ def test_gym_make_vec_builds_the_batched_env_and_it_matches_sync_vector_env():
     recover = gym.make_vec("CraneRecover-v1", num_envs=2)
     assert recover.envs[0].task_name == "recover"
     acts = np.random.default_rng(3).uniform(-1, 1, (14, 3, 4)).astype(np.float32)
-    runs, infos = [], []
+    runs, infos, ends = [], [], []
     for v in (bat, sync):
         obs, info = v.reset(seed=4)
-        traj, inf = [obs], [info]
-        for a in acts:
+        traj, inf, ends = [obs], [info], []
+        for k, a in enumerate(acts):
+            if k == 3:  # env 1 restarts: its time limit ends 3 steps after the others'
+                obs, info = v.reset(options={"reset_mask": np.array([False, True, False])})
+                traj.append(obs)
+                inf.append(info)
             obs, r, term, trunc, info = v.step(a)
             traj += [obs, r, term, trunc]
             inf.append(info)
+            ends.append(term | trunc)
         runs.append(traj)
         infos.append(inf)
         v.close()
-    assert any(t.any() for t in runs[1][4::4])  # the time limit cut episodes: autoresets ran
+    assert any(e.any() for e in ends)  # the time limit cut episodes: autoresets ran
+    # steps in which some envs reset and others step (the batch's resets beside its steps)
+    assert any(e.any() and not e.all() for e in ends[:-1]), ends
     for k, (a, b) in enumerate(zip(*runs, strict=True)):
         np.testing.assert_array_equal(a, b, err_msg=f"item {k}")
     for a, b in zip(*infos, strict=True):  # the infos too: keys, order, dtypes, masks, values
