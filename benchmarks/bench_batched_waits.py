@@ -24,6 +24,7 @@ the physics calls are timed by wrapping each sub-env's ``Simulator._run``. Both 
 microsecond a call. Figures in us; run from the repository root::
 
     python benchmarks/bench_batched_waits.py [--steps 3000] [--envs 8 32]
+    python benchmarks/bench_batched_waits.py --quick    # smoke test (figures meaningless)
 """
 
 from __future__ import annotations
@@ -115,9 +116,12 @@ def waits(num_envs: int, n_steps: int, seed: int = 0) -> dict[str, float]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--steps", type=int, default=3000, help="env steps in all, per env count")
-    ap.add_argument("--envs", type=int, nargs="+", default=[8, 32], help="env counts (each more than 2)")
+    ap.add_argument("--quick", action="store_true", help="60 steps of 4 envs (smoke test; figures meaningless)")
+    ap.add_argument("--steps", type=int, default=None, help="env steps in all, per env count (default 3000)")
+    ap.add_argument("--envs", type=int, nargs="+", default=None, help="env counts, each more than 2 (default 8 32)")
     args = ap.parse_args(argv)
+    args.steps = (60 if args.quick else 3000) if args.steps is None else args.steps
+    args.envs = ([4] if args.quick else [8, 32]) if args.envs is None else args.envs
     if args.steps < 1 or any(k <= 2 for k in args.envs):
         ap.error(f"--steps must be >= 1 and every --envs more than 2 (the threads), got {args.steps}, {args.envs}")
     for k in args.envs:

@@ -342,18 +342,11 @@ def test_throughput_and_scaling_benchmarks_run_and_print_their_figures():
             share = re.search(rf"^{re.escape(name)}, busy share of the threads: ([0-9.]+)$", out, re.M)
             assert share and 0.0 < float(share.group(1)) <= 1.0 + 1e-6, out
     assert re.search(r"^physics of 2 envs in turns / one after the other: [0-9.]+$", out, re.M), out
-    r = subprocess.run(
-        [sys.executable, str(root / "benchmarks" / "bench_batched_waits.py"), "--steps", "60", "--envs", "4"],
-        capture_output=True,
-        text=True,
-        timeout=900,
-        cwd=root,
-    )
-    assert r.returncode == 0, r.stderr[-3000:]
+    out = run("bench_batched_waits.py")
     for name in ("busy share of the threads", "pool thread's start us a step", "tail us a step", "resets per step"):
-        assert re.search(rf"^4 envs, {re.escape(name)}: [0-9.]+$", r.stdout, re.M), r.stdout
-    share = float(re.search(r"^4 envs, busy share of the threads: ([0-9.]+)$", r.stdout, re.M).group(1))
-    assert 0.0 < share <= 1.0 + 1e-6, r.stdout
+        assert re.search(rf"^4 envs, {re.escape(name)}: [0-9.]+$", out, re.M), out
+    share = float(re.search(r"^4 envs, busy share of the threads: ([0-9.]+)$", out, re.M).group(1))
+    assert 0.0 < share <= 1.0 + 1e-6, out
     out = run("bench_scaling.py")
     for name in ("two free processes", "SubprocVecEnv, 1 env", "SubprocVecEnv, 2 envs", "batched, 2 envs, 2 threads"):
         assert re.search(rf"^{re.escape(name)} / one env: [0-9.]+$", out, re.M), out
