@@ -339,7 +339,12 @@ class CraneVectorEnv(VectorEnv):
     """Gymnasium vector env of ``num_envs`` crane envs, physics on ``n_threads`` threads
     (default: the usable cores). ``env_kwargs`` go to every :class:`CraneEnv` (plus
     ``max_episode_steps``, default the registration's). Infos are batched as Gymnasium's own
-    vector envs do (``info[key][i]`` with a ``_key`` mask)."""
+    vector envs do (``info[key][i]`` with a ``_key`` mask).
+
+    More envs than threads keep the threads busier: each step waits for its last job, a wait
+    that more jobs a step share. On 2 threads, 8 envs kept 0.85-0.87 of the two cores busy and 32
+    envs 0.90-0.91 (CraneRecover-v0, random actions; ``benchmarks/bench_throughput.py``'s and
+    ``benchmarks/bench_batched_waits.py``'s busy shares, 2026-12-24/25); 2 envs 0.69-0.72."""
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"]}
 
