@@ -144,13 +144,18 @@ def same_work(acts: np.ndarray, autoreset: str, seed: int = 0) -> float:
     return acts.shape[0] * acts.shape[1] / wall
 
 
-def _time_vec(venv, acts: np.ndarray, reset) -> float:
-    """Steps per second (all envs together) of a vector env on ``acts`` (steps, envs, dim)."""
+def _time_vec(venv, acts: np.ndarray, reset, busy: list | None = None) -> float:
+    """Steps per second (all envs together) of a vector env on ``acts`` (steps, envs, dim); with
+    ``busy`` (a list; the batched env only) its threads' busy share of the run appended to it
+    (:func:`batched`)."""
     reset()
+    c0 = _threads_cpu(venv._core) if busy is not None else 0.0
     t0 = time.perf_counter()
     for a in acts:
         venv.step(a)
     wall = time.perf_counter() - t0
+    if busy is not None:
+        busy.append((_threads_cpu(venv._core) - c0) / (venv.n_threads * wall))
     venv.close()
     return acts.shape[0] * acts.shape[1] / wall
 
@@ -173,16 +178,7 @@ def batched(acts: np.ndarray, threads: int, seed: int = 0, busy: list | None = N
     from crane_env.envs.vector import CraneVectorEnv
 
     venv = CraneVectorEnv(ENV_ID, num_envs=acts.shape[1], n_threads=threads)
-    venv.reset(seed=seed)
-    c0 = _threads_cpu(venv._core)
-    t0 = time.perf_counter()
-    for a in acts:
-        venv.step(a)
-    wall = time.perf_counter() - t0
-    if busy is not None:
-        busy.append((_threads_cpu(venv._core) - c0) / (venv.n_threads * wall))
-    venv.close()
-    return acts.shape[0] * acts.shape[1] / wall
+    return _time_vec(venv, acts, lambda: venv.reset(seed=seed), busy)
 
 
 def subproc(acts: np.ndarray, seed: int = 0) -> float:
