@@ -17,7 +17,9 @@ the drive's parameters, the reference's tolerances and the source of crane_env/p
 edit of the physics recomputes them; each takes 20-60 s).
 
 Speed: real-time factors of ``benchmarks/bench_sim.py``'s full-model scenarios, ``full, lift``
-(15 s valve schedule) and ``full, tip-over`` (6 s), at each (route, dt), one core, after
+(15 s valve schedule) and ``full, tip-over`` (6 s), and of RL's workload, ``env`` (``ENV_ID``'s
+env steps under uniform random actions, ``--env-steps`` of them from fixed seeds, the resets not
+timed, with the integrator's event counts per control step), at each (route, dt), one core, after
 compilation. The machine is shared, so every repeat times all configurations one after the
 other, the baseline (the paper's model at 1/600 s) among them, and the table gives each
 configuration's median real-time factor with its spread over the repeats (min-max) and the
@@ -86,6 +88,10 @@ ROUTES = {
     "mr+theta+leak95": ("(a + b + b') all three", _route(0.95, 1 / 1200, 0.8)),
 }
 BASELINE = ("paper", Fraction(1, 600))
+#: the env of the ``env`` speed scenario (RL's workload: random actions, events included)
+ENV_ID = "CraneRecover-v1"
+#: the scenarios timed by ``speed``: name -> its label in the table
+SCENARIOS = {"lift": "full lift", "tip": "full tip-over", "env": f"{ENV_ID}, random actions"}
 
 
 # --------------------------------------------------------------------------- accuracy
@@ -145,9 +151,50 @@ def _timed(fn) -> tuple[float, float]:
     return time.process_time() - c0, time.perf_counter() - w0
 
 
-def speed(configs: dict, repeats: int) -> dict:
-    """{clock: {config: {"lift": [rtf per repeat], "tip": [...]}}} for clock "cpu" and "wall", all
-    configs timed one after the other in each repeat."""
+class _EnvRun:
+    """``ENV_ID`` on a route's model: ``n_steps`` env steps of uniform random actions (seeded), the
+    episodes reset at their end (seeded, not timed). Each call replays the same steps."""
+
+    def __init__(self, model, n_steps: int, seed: int = 0):
+        import gymnasium as gym
+        import numpy as np
+
+        import crane_env  # noqa: F401
+
+        self.env = gym.make(ENV_ID, model=model).unwrapped  # no TimeLimit: episodes end at 300 steps here
+        rng = np.random.default_rng(seed)
+        self.actions = rng.uniform(-1.0, 1.0, (n_steps, *self.env.action_space.shape)).astype(np.float32)
+        self.seed = seed
+        self.limit = 300
+        self.counts = None  # event counts per control step of the last call
+
+    def __call__(self) -> tuple[float, float, float]:
+        """(process CPU s, wall s, simulated s) of the env steps alone."""
+        env = self.env
+        episode, k = self.seed, 0
+        env.reset(seed=episode)
+        cpu = wall = 0.0
+        counts = 0.0 * env.sim.event_counts
+        for a in self.actions:
+            before = env.sim.event_counts
+            c0, w0 = time.process_time(), time.perf_counter()
+            _, _, terminated, _, _ = env.step(a)
+            cpu += time.process_time() - c0
+            wall += time.perf_counter() - w0
+            counts += env.sim.event_counts - before
+            k += 1
+            if terminated or k >= self.limit:
+                episode, k = episode + 1, 0
+                env.reset(seed=episode)
+        self.counts = counts / len(self.actions)
+        return cpu, wall, len(self.actions) * env.dt
+
+
+def speed(configs: dict, repeats: int, env_steps: int = 600) -> dict:
+    """{clock: {config: {"lift": [rtf per repeat], "tip": [...], "env": [...]}}} for clock "cpu"
+    and "wall", all configs timed one after the other in each repeat (``env`` left out when
+    ``env_steps`` is 0); and under the key "counts", {config: the ``env`` run's event counts per
+    control step (``crane_env.physics.state.EVENT_COUNTS``)}."""
     import bench_sim as B
 
     from crane_env.physics import Simulator, reference
@@ -172,17 +219,27 @@ def speed(configs: dict, repeats: int) -> dict:
         if sim.advance(6.0) != 0:
             raise RuntimeError(f"tip-over failed with status {sim.status}")
 
+    envs = {}
+    if env_steps > 0:
+        for name, (hyd, dt) in configs.items():
+            envs[name] = _EnvRun(reference().replace(hydraulics=hyd, dt=float(dt)), env_steps)
     for sim in sims.values():  # compile, warm up
         B.setup_full_lift(sim)
         sim.command_valves((0, 0, 0, 8))
         sim.advance(0.05)
-    res = {c: {name: {"lift": [], "tip": []} for name in configs} for c in ("cpu", "wall")}
+    scenarios = ("lift", "tip", "env") if envs else ("lift", "tip")
+    res = {c: {name: {sc: [] for sc in scenarios} for name in configs} for c in ("cpu", "wall")}
     for _ in range(repeats):
         for name, sim in sims.items():
             for sc, fn, dur in (("lift", lift, total), ("tip", tip, 6.0)):
                 cpu, wall = _timed(lambda s=sim, f=fn: f(s))
                 res["cpu"][name][sc].append(dur / cpu)
                 res["wall"][name][sc].append(dur / wall)
+            if envs:
+                cpu, wall, dur = envs[name]()
+                res["cpu"][name]["env"].append(dur / cpu)
+                res["wall"][name]["env"].append(dur / wall)
+    res["counts"] = {name: run.counts for name, run in envs.items()}
     return res
 
 
@@ -203,6 +260,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--routes", default=",".join(ROUTES), help=f"comma-separated, of {', '.join(ROUTES)}")
     ap.add_argument("--dts", default="1/600,1/300,1/240,1/200", help="physics steps, s (fractions allowed)")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument(
+        "--env-steps", type=int, default=600, help=f"env steps of the env scenario ({ENV_ID}); 0 leaves it out"
+    )
     ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu")
     ap.add_argument("--no-speed", action="store_true")
     ap.add_argument("--no-accuracy", action="store_true")
@@ -223,6 +283,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"argument --dts: {e}")
     if args.repeats < 1:
         ap.error(f"--repeats must be >= 1, got {args.repeats}")
+    if args.env_steps < 0:
+        ap.error(f"--env-steps must be >= 0, got {args.env_steps}")
     hyds = {r: ROUTES[r][1]() for r in set(routes) | {BASELINE[0]}}
     configs = {(r, dt): (hyds[r], dt) for r in routes for dt in dts}
     print(f"cpu affinity: {pinned}; clock: {args.clock}; repeats: {args.repeats}", flush=True)
@@ -240,13 +302,15 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_speed:
         timing = dict(configs)
         timing.setdefault(BASELINE, (hyds[BASELINE[0]], BASELINE[1]))
-        both = speed(timing, args.repeats)
+        both = speed(timing, args.repeats, args.env_steps)
         spd = both[args.clock]
+    scenarios = [sc for sc in SCENARIOS if spd and sc in spd[BASELINE]]
 
     # the table
     head = "| route | step | P err % of peak | worst position mm | criteria |"
     if spd:
-        head += f" RTF full lift ({args.clock}) | ratio to paper 1/600 | RTF full tip-over | ratio |"
+        head += f" RTF {SCENARIOS['lift']} ({args.clock}) | ratio to paper 1/600 |"
+        head += "".join(f" RTF {SCENARIOS[sc]} | ratio |" for sc in scenarios[1:])
     print()
     print(head)
     print("|" + "---|" * (head.count("|") - 1))
@@ -272,7 +336,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             cells += ["", "", ""]
         if spd:
-            for sc in ("lift", "tip"):
+            for sc in scenarios:
                 v = spd[key][sc]
                 ratio = [a / b for a, b in zip(v, spd[BASELINE][sc])]
                 row[f"rtf_{sc}"] = v
@@ -285,10 +349,11 @@ def main(argv: list[str] | None = None) -> int:
         print("| " + " | ".join(cells) + " |", flush=True)
     if spd:
         other = "wall" if args.clock == "cpu" else "cpu"
-        print(f"\n{other} clock, median real-time factor and ratio to paper 1/600 (lift, tip-over):")
+        labels = ", ".join(SCENARIOS[sc] for sc in scenarios)
+        print(f"\n{other} clock, median real-time factor and ratio to paper 1/600 ({labels}):")
         for key in configs:
             cells = []
-            for sc in ("lift", "tip"):
+            for sc in scenarios:
                 v = both[other][key][sc]
                 ratio = [a / b for a, b in zip(v, both[other][BASELINE][sc])]
                 med = statistics.median(ratio)
@@ -296,8 +361,19 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {key[0]} {_dt_label(key[1])}: " + ", ".join(cells))
         if BASELINE not in configs:
             v = spd[BASELINE]
-            lift, tip = statistics.median(v["lift"]), statistics.median(v["tip"])
-            print(f"(baseline paper 1/600, {args.clock}: lift {lift:.0f}, tip-over {tip:.0f})")
+            cells = ", ".join(f"{SCENARIOS[sc]} {statistics.median(v[sc]):.0f}" for sc in scenarios)
+            print(f"(baseline paper 1/600, {args.clock}: {cells})")
+        counts = both["counts"]
+        if counts:
+            from crane_env.physics.state import EVENT_COUNTS
+
+            print(f"\nper control step of the env scenario ({ENV_ID}, {args.env_steps} steps of random actions):")
+            for key in {**configs, BASELINE: None}:
+                c = counts[key]
+                cells = ", ".join(f"{name} {c[i]:.1f}" for i, name in enumerate(EVENT_COUNTS))
+                print(f"  {key[0]} {_dt_label(key[1])}: {cells}")
+            for row, key in zip(rows, configs, strict=True):
+                row["env_counts_per_step"] = {name: float(counts[key][i]) for i, name in enumerate(EVENT_COUNTS)}
     if args.json:
         path = Path(args.json)
         path.parent.mkdir(parents=True, exist_ok=True)
