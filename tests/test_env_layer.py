@@ -3,6 +3,7 @@ properties, every reward term against its formula from the simulator's state, th
 tables against the code's tables, the whole-simulator state round trip, and the tasks' hooks.
 """
 
+import dataclasses
 import math
 import re
 
@@ -303,7 +304,11 @@ def test_ranges_are_checked_against_the_model_not_hard_coded_numbers():
     from crane_env.physics import reference
 
     ref = reference()
-    longer = ref.replace(geometry=ref.geometry.__class__(**{**ref.geometry.__dict__, "telescope_range": (9.5, 25.0)}))
+    tel = dataclasses.replace(ref.hydraulics.telescope, stroke=15.5)  # its cylinder spans the longer range
+    longer = ref.replace(
+        geometry=dataclasses.replace(ref.geometry, telescope_range=(9.5, 25.0)),
+        hydraulics=dataclasses.replace(ref.hydraulics, telescope=tel),
+    )
     wide = ScenarioRanges(telescope=(12.0, 24.0))
     with pytest.raises(ValueError, match=r"ScenarioRanges\.telescope .*\[9\.5, 19\.0\]"):
         CraneEnv(ranges=wide)

@@ -40,11 +40,65 @@ def test_reference_builds_and_packs_read_only():
         (lambda: Support("s", "a", "skid", (0, 0, 0), k=5.0, c=1.0, pad_area=1.0), "kind"),
         (lambda: reference().replace(dt=0.5), "dt"),
         (lambda: reference().replace(grounds=(Ground(),) * 3), "grounds"),
+        # a crane stands on its supports by its weight: with g = 0 the settle found no support
+        (lambda: Gravity(g=0.0), "g"),
+        # a bool is no quantity (True passed as 1.0 s, 1.0 m/N)
+        (lambda: Ground(failure_time=True), "failure_time"),
+        (lambda: Ground(compliance=True), "compliance"),
+        (lambda: LuGre(sigma_0=np.True_), "sigma_0"),
+        (lambda: reference().replace(dt=True), "dt"),
+        (lambda: dataclasses.replace(reference().hydraulics.telescope, stroke=True), "stroke"),
+        # without a hook mass M(q) is singular whenever no payload hangs on it
+        (lambda: _with_body(13, mass=0.0), r"hook block's \(frame 13\) mass"),
+        # the telescope cylinder must span the telescope's range (q9 = retracted + X, X in [0, stroke])
+        (lambda: _with_geometry(telescope_range=(9.5, 25.0)), r"hydraulics\.telescope\.stroke"),
+        (lambda: _with_hydraulics(telescope_retracted=12.0), r"telescope_retracted"),
+        # on outriggers the wheels hang clear: a wheel below the pads would carry the crane
+        (lambda: _with_wheels_at(-1.95), r"supports: the wheels' contact points .*wheel_gap"),
     ],
 )
 def test_bad_parameters_raise_value_error_naming_the_field(make, field):
     with pytest.raises(ValueError, match=field):
         make()
+
+
+def _with_body(frame, **kw):
+    m = reference()
+    bodies = tuple(dataclasses.replace(b, **kw) if b.frame == frame else b for b in m.geometry.bodies)
+    return m.replace(geometry=dataclasses.replace(m.geometry, bodies=bodies))
+
+
+def _with_geometry(**kw):
+    m = reference()
+    return m.replace(geometry=dataclasses.replace(m.geometry, **kw))
+
+
+def _with_hydraulics(**kw):
+    m = reference()
+    return m.replace(hydraulics=dataclasses.replace(m.hydraulics, **kw))
+
+
+def _with_wheels_at(z):
+    m = reference()
+    sup = tuple(dataclasses.replace(s, position=(*s.position[:2], z)) if s.kind == "wheel" else s for s in m.supports)
+    return m.replace(supports=sup)
+
+
+def test_the_new_checks_leave_the_models_that_work_alone():
+    """The checks above refuse only what cannot be simulated as documented: a longer telescope
+    with a cylinder that spans it, a hook of any positive mass and wheels 1 mm clear stay valid."""
+    m = reference()
+    longer = m.replace(
+        geometry=dataclasses.replace(m.geometry, telescope_range=(9.5, 25.0)),
+        hydraulics=dataclasses.replace(
+            m.hydraulics, telescope=dataclasses.replace(m.hydraulics.telescope, stroke=15.5)
+        ),
+    )
+    assert longer.geometry.telescope_range == (9.5, 25.0)
+    assert _with_body(13, mass=1.0).geometry.hook_mass == 1.0
+    pads = m.lowest_contact("outrigger")
+    assert _with_wheels_at(pads + 1e-3).wheel_gap == pytest.approx(1e-3)
+    assert Gravity(g=1.62).g == 1.62  # the moon: any positive g
 
 
 def test_with_friction_and_ground_replace_validated_copies():
@@ -75,6 +129,17 @@ def test_reset_rejects_bad_pose(kw, field):
     sim = Simulator()
     with pytest.raises(ValueError, match=field):
         sim.reset(**kw)
+
+
+def test_flags_must_be_bools():
+    """``settle`` and ``compliant`` are flags: a string such as "no" would read as True."""
+    sim = Simulator()
+    with pytest.raises(ValueError, match="settle must be True or False"):
+        sim.reset(settle="no")
+    with pytest.raises(ValueError, match="compliant must be True or False"):
+        sim.static_payload_limit(0.0, 0.7, 12.0, compliant="no")
+    sim.reset(settle=np.False_)  # numpy's bools are bools
+    assert not sim.settled
 
 
 def test_advance_rejects_bad_duration_and_commands():

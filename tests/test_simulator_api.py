@@ -242,3 +242,41 @@ def test_a_copied_simulator_keeps_its_parameters_read_only_and_runs_as_the_origi
     for s in (a, b):
         s.control(np.array([-2.0, 5.0, 1.0, 1.0]), 60)
     np.testing.assert_array_equal(a.get_state(), b.get_state())
+
+
+def test_the_ideal_drive_stops_at_the_ends_of_the_joints_ranges():
+    """``command_ideal``: a target outside a joint's range is refused, naming the joint; a rate
+    that would carry the reference past the end of the range stops it there (the servo's gain
+    beats the end stop's stiffness, so a reference that ran on pushed the joint through the stop:
+    the rope to -0.7 m, the telescope to 42 m, with status 0). Hoisting in at 1 m/s for 10 s
+    leaves the rope at its shortest, telescoping out at 0.5 m/s for 30 s the telescope at its
+    longest, luffing up at 0.1 rad/s for 20 s the boom at the top of its range, each held there
+    to within the servo's static sag (under 5 mm, 1 mrad)."""
+    sim = Simulator()
+    geo = sim.model.geometry
+    hi_el = math.pi / 2 + math.radians(geo.elevation_range_deg[1])
+    pose = dict(swing=0.0, elevation=0.8, telescope=12.0, rope=5.0, payload=0.0)
+    sim.reset(**pose)
+    q = sim.joints
+    for targets, says in (
+        ((0.0, math.pi / 2 + 3.0, 12.0, 5.0), r"targets\[1\], q8"),
+        ((0.0, q[1], 100.0, 5.0), r"targets\[2\], q9"),
+        ((0.0, q[1], 12.0, -20.0), r"targets\[3\], q13"),
+    ):
+        with pytest.raises(ValueError, match=says):
+            sim.command_ideal(targets=targets)
+    sim.command_ideal(targets=(0.0, hi_el, geo.telescope_range[1], geo.rope_range[0]))  # the ends themselves
+    cases = (
+        ((0.0, 0.0, 0.0, -1.0), 10.0, 6, geo.rope_range[0], 5e-3),
+        ((0.0, 0.0, 0.5, 0.0), 30.0, 2, geo.telescope_range[1], 5e-3),
+        ((0.0, 0.1, 0.0, 0.0), 20.0, 1, hi_el, 1e-3),
+    )
+    for rates, duration, joint, end, tol in cases:
+        sim.reset(**pose)
+        sim.command_ideal(rates=rates)
+        assert sim.advance(duration) == 0
+        assert sim.joints[joint] == pytest.approx(end, abs=tol), (rates, sim.joints)
+        # a new command starts from where the reference stopped, not from where it would have run
+        sim.command_ideal(rates=(0.0, 0.0, 0.0, 0.0))
+        assert sim.advance(1.0) == 0
+        assert sim.joints[joint] == pytest.approx(end, abs=tol), (rates, sim.joints)

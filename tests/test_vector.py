@@ -122,6 +122,23 @@ def test_gym_make_vec_builds_the_batched_env_and_it_matches_sync_vector_env():
         v.close()
 
 
+def test_get_attr_and_call_give_what_sync_vector_env_gives():
+    """``get_attr`` is SyncVectorEnv's: through ``call``, so a method is called and its result
+    returned (it returned the bound methods); attributes and properties come back as they are."""
+    bat = gym.make_vec("CraneRecover-v1", num_envs=2, n_threads=2)
+    sync = gym.make_vec("CraneRecover-v1", num_envs=2, vectorization_mode="sync")
+    try:
+        for v in (bat, sync):
+            v.reset(seed=5)
+        for name in ("observation_table", "task_name", "dt", "frame_skip"):
+            assert bat.get_attr(name) == sync.get_attr(name) == bat.call(name), name
+        assert isinstance(bat.get_attr("observation_table")[0], list | tuple)
+        assert bat.call("observation_table") == sync.call("observation_table")
+    finally:
+        bat.close()
+        sync.close()
+
+
 def test_bad_arguments_are_clear_errors():
     with pytest.raises(ValueError, match="env_id"):
         CraneVectorEnv("Hopper-v5")

@@ -493,7 +493,9 @@ class CraneVectorEnv(VectorEnv):
         return tuple(out)
 
     def get_attr(self, name: str) -> tuple:
-        return tuple(getattr(e, name) for e in self.envs)
+        """Each sub-env's ``name`` as Gymnasium's SyncVectorEnv gives it: through :meth:`call`,
+        so a method is called (with no arguments) and its results returned."""
+        return self.call(name)
 
     def set_attr(self, name: str, values) -> None:
         if not isinstance(values, list | tuple):

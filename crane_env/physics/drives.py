@@ -65,12 +65,23 @@ def drive_forces(prm, x, drive, tref, w, out, implicit):
 @njit
 def servo_force(prm, x, drive, m, tref):
     """The ideal drive's force on driven joint m (0-3: q7, q8, q9, q13) at the state x and the
-    reference time tref (s), N or N m, and whether the rope's slack cut it to zero."""
+    reference time tref (s), N or N m, and whether the rope's slack cut it to zero.
+
+    The references of the boom, the telescope and the rope (m = 1-3) stop at the ends of the
+    joint's range (``prm.limits``, the end stops' positions), with their rate: a servo whose
+    reference ran on past a stop would push through it (its gain beats the stop's stiffness)."""
     kp = prm.servo[m, 0]
     kd = prm.servo[m, 1]
     vi = 6 + DRIVEN[m]
-    qref = drive[IDQREF + m] + drive[IDQDREF + m] * (tref - drive[DRIVE_T0])
-    tau = kp * (qref - x[Q_DRIVEN[m]]) + kd * (drive[IDQDREF + m] - x[IV + vi]) + drive[IDTAUFF + m]
+    qdref = drive[IDQDREF + m]
+    qref = drive[IDQREF + m] + qdref * (tref - drive[DRIVE_T0])
+    if m > 0:
+        lo, hi = prm.limits[m - 1, 1], prm.limits[m - 1, 2]
+        if qref < lo:
+            qref, qdref = lo, 0.0
+        elif qref > hi:
+            qref, qdref = hi, 0.0
+    tau = kp * (qref - x[Q_DRIVEN[m]]) + kd * (qdref - x[IV + vi]) + drive[IDTAUFF + m]
     if m == 3 and tau > 0.0:
         return 0.0, True
     return tau, False

@@ -93,7 +93,8 @@ FRICTION_LEVELS = {"high": (0.9, 0.7), "medium": (0.1, 0.06), "low": (0.08, 0.03
 
 # --------------------------------------------------------------------------- validation helpers
 def _finite(owner: str, name: str, value: float) -> float:
-    if isinstance(value, (str, bytes)) or value is None:
+    # a bool is no quantity (True would pass as 1.0 s, 1.0 m/N, ...)
+    if isinstance(value, (str, bytes, bool, np.bool_)) or value is None:
         raise ValueError(f"{owner}.{name} must be a finite number, got {value!r}")
     v = float(value)
     if not math.isfinite(v):
@@ -245,6 +246,10 @@ class CraneGeometry:
         frames = sorted(b.frame for b in self.bodies)
         if frames != [6, 7, 8, 9, 13]:
             raise ValueError(f"CraneGeometry.bodies must be attached to frames 6, 7, 8, 9, 13, got {frames}")
+        if not self.body(13).mass > 0.0:  # the rope's end: without a mass M(q) is singular with no payload
+            raise ValueError(
+                f"CraneGeometry.bodies: the hook block's (frame 13) mass must be > 0, got {self.body(13).mass!r}"
+            )
         for name in ("telescope_range", "elevation_range_deg", "rope_range"):
             lo, hi = _vector("CraneGeometry", name, getattr(self, name), 2)
             if not lo < hi:
@@ -383,7 +388,7 @@ class Ground:
         _set(self, "creep_time", _positive("Ground", "creep_time", self.creep_time))
         for name in ("failure_time", "bearing_capacity"):  # numbers that may be inf
             v = getattr(self, name)
-            if isinstance(v, (str, bytes)) or v is None:
+            if isinstance(v, (str, bytes, bool, np.bool_)) or v is None:
                 raise ValueError(f"Ground.{name} must be a number, got {v!r}")
             _set(self, name, float(v))
         if math.isnan(self.failure_time) or self.failure_time < 0.0:
@@ -422,7 +427,8 @@ class Gravity:
     downhill: float = 0.0
 
     def __post_init__(self):
-        _set(self, "g", _positive("Gravity", "g", self.g, allow_zero=True))
+        # > 0: the crane stands on its supports by its weight (with g = 0 it touches none)
+        _set(self, "g", _positive("Gravity", "g", self.g))
         s = _finite("Gravity", "slope", self.slope)
         if not 0.0 <= s < math.radians(30.0):
             raise ValueError(f"Gravity.slope must be in [0, 30 deg) rad, got {self.slope!r}")
@@ -610,6 +616,19 @@ class CraneModel:
             raise ValueError(
                 f"CraneModel.hydraulics.boom.stroke {h.boom.stroke!r} m is too short for the geometry's "
                 f"elevation range up to {self.geometry.elevation_range_deg[1]} deg (needs {need:.3f} m)"
+            )
+        # the telescope cylinder spans the telescope's range within its stroke (q9 = retracted + X)
+        lo, hi = self.geometry.telescope_range
+        if h.telescope_retracted > lo or h.telescope_retracted + h.telescope.stroke < hi:
+            raise ValueError(
+                f"CraneModel.hydraulics.telescope.stroke {h.telescope.stroke!r} m from telescope_retracted "
+                f"{h.telescope_retracted!r} m must span the geometry's telescope_range {(lo, hi)} m"
+            )
+        # on outriggers the wheels hang clear of the ground: every wheel above the lowest pad
+        if not self.wheel_gap > 0.0:
+            raise ValueError(
+                f"CraneModel.supports: the wheels' contact points must lie above the outrigger pads' "
+                f"(wheel_gap > 0), got wheel_gap {self.wheel_gap!r} m"
             )
         # the hull must not touch before the supports: its carrier box above every support point
         hull = self.hull

@@ -233,6 +233,8 @@ class Simulator:
         """
         if drive not in DRIVES:
             raise ValueError(f"reset: drive must be one of {DRIVES}, got {drive!r}")
+        if not isinstance(settle, (bool, np.bool_)):  # "no" would read as True
+            raise ValueError(f"reset: settle must be True or False, got {settle!r}")
         geo = self.model.geometry
         # defaults: 45 deg, 12 m telescope, 5 m rope, each brought into the model's range
         if elevation is None:
@@ -362,11 +364,14 @@ class Simulator:
         """Command the *ideal* (PD servo) drive on (q7, q8, q9, q13).
 
         ``rates`` (rad/s, rad/s, m/s, m/s): the references move from their present values at
-        these rates; ``targets``: new reference positions (rad, rad, m, m) reached at once
-        by the servo. The feed-forward holding forces of the last reset are kept while the
-        drive is ideal; a switch to it from the hydraulic or the passive drive starts without
-        them (the servo then holds the pose by its stiffness alone, sagging by its static
-        error under the load).
+        these rates, the boom's, the telescope's and the rope's up to the end of the joint's
+        range, where they stop (``drives.servo_force``); ``targets``: new reference positions
+        (rad, rad, m, m; q8 = pi/2 + elevation) reached at once by the servo, each within the
+        joint's range (``CraneGeometry.elevation_range_deg``, ``telescope_range``, the rope at
+        least ``rope_range[0]``; ValueError otherwise). The feed-forward holding forces of the
+        last reset are kept while the drive is ideal; a switch to it from the hydraulic or the
+        passive drive starts without them (the servo then holds the pose by its stiffness
+        alone, sagging by its static error under the load).
         """
         d = self.drive
         t = self.x[L.T]
@@ -376,11 +381,18 @@ class Simulator:
             d[L.DRIVE_QREF] = self.x[list(L.Q_DRIVEN)]
             d[L.DRIVE_QDREF] = 0.0
             d[L.DRIVE_T0] = t
+        lims = self.params.limits  # rows q8, q9, q13: (velocity index, low, high, k, c)
+        # the references where the servo holds them now (stopped at the range's ends)
         qref = d[L.DRIVE_QREF] + d[L.DRIVE_QDREF] * (t - d[L.DRIVE_T0])
+        qref[1:] = np.minimum(np.maximum(qref[1:], lims[:, 1]), lims[:, 2])
         if targets is not None:
             tg = np.asarray(targets, dtype=float)
             if tg.shape != (4,) or not np.all(np.isfinite(tg)):
                 raise ValueError(f"targets must be 4 finite values, got {targets!r}")
+            for m, name in ((1, "q8 (pi/2 + elevation), rad"), (2, "q9 (telescope), m"), (3, "q13 (rope), m")):
+                lo, hi = lims[m - 1, 1], lims[m - 1, 2]
+                if not lo <= tg[m] <= hi:
+                    raise ValueError(f"targets[{m}], {name}, must lie in the joint's range [{lo}, {hi}], got {tg[m]!r}")
             qref = tg
         rt = np.zeros(4) if rates is None else np.asarray(rates, dtype=float)
         if rt.shape != (4,) or not np.all(np.isfinite(rt)):
@@ -712,6 +724,8 @@ class Simulator:
         default the compliant one, the largest payload with which the crane stands on its
         supports (what ``reset`` finds ``settled``); ``compliant=False`` the rigid hand moment
         balance of a load-moment chart. The simulator's state is left unchanged."""
+        if not isinstance(compliant, (bool, np.bool_)):  # "no" would read as True
+            raise ValueError(f"static_payload_limit: compliant must be True or False, got {compliant!r}")
         return statics.static_payload_limit(self, swing, elevation, telescope, rope, mode, compliant)
 
     # ------------------------------------------------------------------ state
