@@ -7,7 +7,15 @@ import pytest
 
 from crane_env.physics import Simulator
 from crane_env.physics import hydraulics as H
-from crane_env.physics.hydraulics import Hydraulics, orifice, pack_hydraulics, pump_flow_target, supply_pressure
+from crane_env.physics.hydraulics import (
+    Hydraulics,
+    Valve,
+    orifice,
+    pack_hydraulics,
+    pump_flow_target,
+    supply_pressure,
+    valve_areas,
+)
 
 DEG = math.pi / 180
 HYD = Hydraulics()
@@ -34,6 +42,91 @@ def test_orifice_law_and_its_laminar_regularisation():
 def test_full_valve_passes_full_pump_flow_at_about_1p5_MPa():
     q, _ = orifice(K, HYD.valves[0].a_max, 1.5e6)
     assert q == pytest.approx(HYD.q_max, rel=0.01)
+
+
+def _figure_7_areas(valve, xsp):
+    """Figure 7's open-center valve by hand (the ``Valve`` docstring): the metering ports a_in =
+    a_out open linearly from the end of the overlap to a_max at full stroke, a_max (|x_sp| -
+    overlap) / (1 - overlap) clipped to [0, a_max]; the bypass shuts linearly from a_bypass in
+    neutral to 0 at ``bypass_closed``, a_bypass max(0, 1 - |x_sp| / bypass_closed)."""
+    s = abs(xsp)
+    f = min(max((s - valve.overlap) / (1.0 - valve.overlap), 0.0), 1.0)
+    return valve.a_max * f, valve.a_max * f, valve.a_bypass * max(0.0, 1.0 - s / valve.bypass_closed)
+
+
+@pytest.mark.parametrize(
+    "valve",
+    [Valve(), Valve(a_max=9.0e-5, a_bypass=4.0e-5, overlap=0.25, bypass_closed=0.6)],
+    ids=["reference", "wide-overlap"],
+)
+def test_valve_areas_follow_figure_7(valve):
+    """``valve_areas`` against Figure 7's law by hand (``_figure_7_areas``) at spool positions in
+    the overlap, on its edge, on the metering ramp below and beyond the bypass's closing, and at
+    full stroke, both signs (the law is even in x_sp; the sign only picks the fed chamber), for the
+    reference valve and one with other areas, overlap and bypass closing (so that each packed
+    field is read where it belongs): equal to rounding (rel 1e-12). Linear opening: at the middle
+    of the ramp the ports are half open."""
+    arr = pack_hydraulics(Hydraulics(valves=(Valve(), Valve(), valve, Valve())))
+    ov, bc = valve.overlap, valve.bypass_closed
+    for xsp in (0.0, 0.5 * ov, ov, ov + 0.25 * (1 - ov), 0.5 * (1 + ov), 0.5 * (ov + bc), bc, 0.5 * (1 + bc), 1.0):
+        for sign in (1.0, -1.0):
+            got = valve_areas(arr, 2, sign * xsp)
+            np.testing.assert_allclose(got, _figure_7_areas(valve, xsp), rtol=1e-12, atol=0, err_msg=f"x_sp={xsp}")
+    a_in, a_out, a_e = valve_areas(arr, 2, 0.5 * (1 + ov))
+    assert a_in == a_out == pytest.approx(0.5 * valve.a_max, rel=1e-12)
+    assert valve_areas(arr, 2, ov)[0] == 0.0 and valve_areas(arr, 2, 0.0)[2] == valve.a_bypass
+    assert valve_areas(arr, 2, 1.0)[:2] == (valve.a_max, valve.a_max) and valve_areas(arr, 2, bc)[2] == 0.0
+
+
+@pytest.mark.parametrize(
+    "u, telescope, fed, drained",
+    [(5.0, 10.0, 0, 1), (-5.0, 14.0, 1, 0)],
+    ids=["out-5V", "in-5V"],
+)
+def test_telescope_at_half_lever_obeys_the_orifice_equations_in_steady_motion(hsim, u, telescope, fed, drained):
+    """The telescope alone at +-5 V (spool 0.5: the metering ports 4/9 open, the bypass 3/8), the
+    unloaded boom at 40 degrees, in steady motion after 2 s. From the simulator's readouts
+    (``hydraulic``, ``chamber_pressures``, ``spool``) and the model's parameters:
+
+    - the valve (eqs. 9-11; Figure 7's areas by hand, ``_figure_7_areas``; the regularised
+      orifice Q = k a dp / (dp^2 + p_lam^2)^(1/4)): Q_i = k a_in (P_s - P_fed), Q_o = k a_out
+      (P_drain - P_e), Q_e = k a_e (P_s - P_e), and the pump flow splits as Q = Q_i + Q_e (the
+      relief shut); the summing pressure is below the knee, so Q = q_max. These hold at the
+      state whatever its motion: to rounding (rel 1e-9);
+    - continuity in steady motion (eqs. 12-13 with dP/dt = 0, no leakage by default): the fed
+      chamber takes Q_i = A_fed |dX/dt|, the drained one gives Q_o = A_drain |dX/dt| (A_1 cap
+      side, A_2 rod side), with dX/dt the stroke's rate measured over the next 0.25 s. Within
+      0.2 %: what is left of the start's transient and the slowly growing chamber volumes leave
+      at most 0.02 % (out) and 0.06 % (in).
+    """
+    hsim.reset(swing=math.pi, elevation=40 * DEG, telescope=telescope, rope=3.0, payload=0.0, drive="hydraulic")
+    hsim.command_valves([0, 0, u, 0])
+    hsim.advance(2.0)
+    h = hsim.hydraulic
+    xsp = hsim.spool[2]
+    assert xsp == pytest.approx(0.1 * u, rel=1e-12)  # eq. 21 settled: k_sp u
+    valve, act = HYD.valves[2], HYD.telescope
+    a_in, a_out, a_e = _figure_7_areas(valve, xsp)
+    P = hsim.chamber_pressures[2]
+    ps, pe = h["P_s"][2], HYD.p_tank
+
+    def q(a, dp):
+        return K * a * dp / (dp * dp + H.P_LAMINAR**2) ** 0.25
+
+    assert h["summing_pressure"] < HYD.p_knee and h["pump_flow"] == pytest.approx(HYD.q_max, rel=1e-12)
+    assert ps < HYD.p_relief and P[fed] < ps and P[drained] > pe
+    assert h["Q_i"][2] == pytest.approx(q(a_in, ps - P[fed]), rel=1e-9)
+    assert h["Q_o"][2] == pytest.approx(q(a_out, P[drained] - pe), rel=1e-9)
+    assert h["Q_e"][2] == pytest.approx(q(a_e, ps - pe), rel=1e-9)
+    assert h["Q_i"][2] + h["Q_e"][2] == pytest.approx(h["pump_flow"], rel=1e-9)
+    # continuity: the stroke's rate over the next 0.25 s
+    X0 = h["X"][2]
+    hsim.advance(0.25)
+    rate = abs(hsim.hydraulic["X"][2] - X0) / 0.25
+    assert np.sign(hsim.hydraulic["X"][2] - X0) == np.sign(u)
+    areas = (act.A1, act.A2)
+    assert h["Q_i"][2] == pytest.approx(areas[fed] * rate, rel=2e-3)
+    assert h["Q_o"][2] == pytest.approx(areas[drained] * rate, rel=2e-3)
 
 
 @pytest.mark.parametrize(
