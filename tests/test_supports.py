@@ -38,7 +38,8 @@ def test_static_support_forces_match_moment_balance(sim, swing_deg, payload):
     loaded = F > 0
     if loaded.sum() == 4 and not loaded[4:].any():
         hand = _hand_support_forces(pts[:4], W, G)
-        np.testing.assert_allclose(F[:4], hand, rtol=0, atol=2e-3 * W)
+        # the clean error is 4e-12 W (the model's pads are linear springs, the tilt tiny)
+        np.testing.assert_allclose(F[:4], hand, rtol=0, atol=1e-9 * W)
     else:  # one outrigger lifted: three supports, statically determinate
         idx = np.flatnonzero(loaded)
         assert len(idx) == 3, f"loaded supports {idx}"
@@ -99,8 +100,10 @@ def test_unloaded_machine_on_wheels_vertical_frequency_and_damping():
 
     popt, _ = curve_fit(model, ts, zs, p0=[0.005, 0.4, 18.0, 0.0, 0.0])
     f_fit, zeta_fit = popt[2] / (2 * math.pi), popt[1]
-    assert f_fit == pytest.approx(wn / (2 * math.pi), rel=0.03), f"natural frequency {f_fit:.3f} Hz"
-    assert zeta_fit == pytest.approx(zeta, rel=0.05), f"damping ratio {zeta_fit:.3f}"
+    # measured: 0.14 % off in frequency, 0.10 % in damping (what is left of the heave-pitch
+    # coupling and the 1 ms step's damping)
+    assert f_fit == pytest.approx(wn / (2 * math.pi), rel=5e-3), f"natural frequency {f_fit:.3f} Hz"
+    assert zeta_fit == pytest.approx(zeta, rel=5e-3), f"damping ratio {zeta_fit:.3f}"
 
 
 @pytest.mark.parametrize("v", [1e-3, 0.05, 0.5, 3.0, 20.0])
