@@ -256,3 +256,57 @@ def test_a_state_with_a_huge_rope_rate_ends_the_call_and_the_episode():
         if period < 0.01:
             assert not info["overturned"]
         env.close()
+
+
+def _stiff_pads():
+    """The reference crane on pads and tyres 100 times as stiff: a suspension point that hardly
+    moves (on the reference pads the rocking base lowers the sway frequency by 0.1-0.13 % with
+    2-3 t on the hook)."""
+    ref = reference()
+    return ref.replace(supports=tuple(dataclasses.replace(s, k=100.0 * s.k) for s in ref.supports))
+
+
+@pytest.mark.parametrize("plane", [0, 1], ids=["in-plane", "out-of-plane"])
+@pytest.mark.parametrize(
+    "pose",
+    [
+        dict(elevation=40 * DEG, telescope=12.0, rope=5.0, payload=0.0),
+        dict(elevation=60 * DEG, telescope=12.0, rope=5.0, payload=3000.0),
+        dict(elevation=70 * DEG, telescope=15.0, rope=10.0, payload=1000.0),
+        dict(elevation=50 * DEG, telescope=10.0, rope=2.0, payload=2000.0),
+    ],
+    ids=["5m-empty", "5m-3t", "10m-1t", "2m-2t"],
+)
+def test_load_sway_frequency_is_the_compound_pendulum(pose, plane):
+    """Small sway (0.02 rad) of the hanging load, in and out of the luffing plane: the
+    frequency is the compound pendulum's, w^2 = m g L / (m L^2 + I), m the hook block and the
+    payload (a point mass at the frame-13 origin, the hook's CoG), I the hook's inertia (50 kg
+    m^2, Table 2's "clamming device"), L the rope (hook to boom tip). Measured (this test's
+    ``w / w0 - 1``) from the upward
+    zero crossings over 30 s: -0.004 % to -0.038 % off (the amplitude's own correction,
+    -theta^2/16, is -0.0025 %); leaving out I moves the empty hook on 5 m by 0.13 %. The rope
+    and the pads' damping hardly take energy: the amplitude holds within 2 %."""
+    sim = Simulator(_stiff_pads())
+    sim.reset(swing=math.pi, **pose)
+    length = float(np.linalg.norm(sim.hook_position - sim.boom_tip))
+    assert length == pytest.approx(pose["rope"], rel=1e-3)
+    angles = sim.rope_angles.copy()
+    angles[plane] += 0.02
+    sim.rope_angles = angles
+    n = 3000
+    ts, s = np.empty(n), np.empty(n)
+    for i in range(n):
+        sim.advance(0.01)
+        ts[i], s[i] = sim.t, sim.sway[plane]
+        assert sim.load_ground_force == 0.0  # the load hangs free
+    x = s - s.mean()
+    up = np.flatnonzero((x[:-1] < 0) & (x[1:] >= 0))
+    tc = ts[up] - x[up] * (ts[up + 1] - ts[up]) / (x[up + 1] - x[up])
+    w = 2 * math.pi * (len(tc) - 1) / (tc[-1] - tc[0])
+    hook = sim.model.geometry.body(13)
+    m, inertia = hook.mass + pose["payload"], float(np.asarray(hook.inertia, dtype=float).flat[0])
+    g = sim.model.gravity.g
+    w0 = math.sqrt(m * g * length / (m * length**2 + inertia))
+    assert w == pytest.approx(w0, rel=1e-3), f"sway {w:.5f} rad/s against {w0:.5f}"
+    first, last = np.abs(x[: n // 3]).max(), np.abs(x[-n // 3 :]).max()
+    assert last == pytest.approx(first, rel=0.02)
