@@ -282,10 +282,10 @@ def test_load_sway_frequency_is_the_compound_pendulum(pose, plane):
     frequency is the compound pendulum's, w^2 = m g L / (m L^2 + I), m the hook block and the
     payload (a point mass at the frame-13 origin, the hook's CoG), I the hook's inertia (50 kg
     m^2, Table 2's "clamming device"), L the rope (hook to boom tip). Measured (this test's
-    ``w / w0 - 1``) from the upward
-    zero crossings over 30 s: -0.004 % to -0.038 % off (the amplitude's own correction,
-    -theta^2/16, is -0.0025 %); leaving out I moves the empty hook on 5 m by 0.13 %. The rope
-    and the pads' damping hardly take energy: the amplitude holds within 2 %."""
+    ``w / w0 - 1``, from the upward zero crossings over 30 s): -0.004 % to -0.038 % (the
+    amplitude's own correction, -theta^2/16, is -0.0025 %); leaving out I moves the empty hook
+    on 5 m by 0.13 %. The rope and the pads' damping hardly take energy: the amplitude holds
+    within 2 %."""
     sim = Simulator(_stiff_pads())
     sim.reset(swing=math.pi, **pose)
     length = float(np.linalg.norm(sim.hook_position - sim.boom_tip))
