@@ -53,7 +53,17 @@ def test_mass_matrix_symmetric_positive_definite(rng):
         qp, qdp = _random_paper_state(rng)
         q, v = _paper_to_ours(qp, qdp)
         M, _ = _ours(prm, w, q, v, rng.uniform(0, 6000))
-        assert np.array_equal(M, M.T)
+        # crba writes both halves from one, so M == M.T cannot fail; M's columns from the
+        # recursive Newton-Euler (unit accelerations, no velocity, no gravity) are computed
+        # another way, and their symmetry is the dynamics' (Newton's third law in the chain);
+        # clean: 6e-16 of the largest entry, over these 50 states
+        cols, tau = np.empty((13, 13)), np.empty(13)
+        for j in range(13):
+            rnea(prm, np.zeros(13), np.eye(13)[j], False, w, tau)
+            cols[:, j] = tau
+        scale = np.abs(M).max()
+        np.testing.assert_allclose(cols, cols.T, rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(cols, M, rtol=0, atol=1e-12 * scale)
         assert np.linalg.eigvalsh(M).min() > 1.0  # kg or kg m^2
 
 

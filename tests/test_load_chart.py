@@ -225,3 +225,135 @@ def test_the_limiter_rejects_bad_settings(lift):
         LoadChartLimiter(_Fixed([0, 0, 0, 0]), lift, mode="tracks")
     with pytest.raises(ValueError, match="LoadChart"):
         LoadChartLimiter(_Fixed([0, 0, 0, 0]), lift, chart=object())
+
+
+# --------------------------------------------------------------------------- the rigid hand balance
+def _dh(row, q):
+    """Homogeneous transform of one DH row, T = Rz(theta) Tz(d) Tx(a) Rx(alpha), the joint
+    variable q added to theta (revolute) or d (prismatic)."""
+    th, d = (row.theta + q, row.d) if row.joint == "revolute" else (row.theta, row.d + q)
+    ct, st, ca, sa = math.cos(th), math.sin(th), math.cos(row.alpha), math.sin(row.alpha)
+    return np.array(
+        [
+            [ct, -st * ca, st * sa, row.a * ct],
+            [st, ct * ca, -ct * sa, row.a * st],
+            [0.0, sa, ca, d],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
+
+
+def _hand_rigid_limit(sim, swing, elevation, telescope, rope, mode, edge):
+    """The rigid tipping payload (kg) about the support edge ``edge`` (two support labels) by a
+    hand moment balance, from the model's bodies and DH rows (not the simulator's kinematics):
+
+        m_payload = M_e d_G / d_hook - m_hook,   i.e.   W_e d_G = (m_hook + m_payload) g d_hook
+
+    M_e (W_e = M_e g) the machine without the hook block, G its centre of mass (bodies of
+    frames 6..9 placed by the DH chain from the upright, unsettled base pose of ``reset``), the
+    hook and payload hanging plumb under the boom tip (frame 9 origin) at ``rope`` below it; d_G
+    the distance of G inside the edge, d_hook that of the hook outside it, both horizontal and
+    measured from the line through the two pads' undeformed contact points (``Support.position``
+    in frame 6). Also returns (the machine's centre of mass with the hook at that payload, the
+    edge's points, each other edge's (point, outward normal)) to check the edge choice."""
+    sim.reset(swing, elevation, telescope, rope, payload=0.0, mode=mode, settle=False)
+    R0, p0 = sim.base_rotation, sim.base_position
+    assert np.allclose(R0[:, 2], [0.0, 0.0, 1.0], rtol=0, atol=1e-15)  # upright: z6 is vertical
+    geo = sim.model.geometry
+    frames = {6: np.eye(4)}
+    frames[6][:3, :3], frames[6][:3, 3] = R0, p0
+    for k, (frame, q) in enumerate(zip((7, 8, 9), (swing, math.pi / 2 + elevation, telescope), strict=True)):
+        frames[frame] = frames[frame - 1] @ _dh(geo.rows[k], q)
+    tip = frames[9][:3, 3]
+    hook = tip + np.array([0.0, 0.0, -rope])  # plumb
+    bodies = [b for b in geo.bodies if b.frame != 13]
+    m_e = sum(b.mass for b in bodies)
+    G = sum(b.mass * (frames[b.frame] @ np.append(b.com, 1.0))[:3] for b in bodies) / m_e
+    assert geo.body(13).com == (0.0, 0.0, 0.0)  # hook block's centre of mass at the hook
+    m_hook = geo.hook_mass
+    # the hand inputs are the simulator's pose (abs 1e-12 m): tip, hook, centre of mass, pads
+    np.testing.assert_allclose(tip, sim.boom_tip, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(hook, sim.hook_position, rtol=0, atol=1e-12)
+    c0 = (m_e * G + m_hook * hook) / (m_e + m_hook)
+    np.testing.assert_allclose(c0, sim.center_of_mass, rtol=0, atol=1e-12)
+    kind = "outrigger" if mode == "outriggers" else "wheel"
+    ids = [i for i, s in enumerate(sim.model.supports) if s.kind == kind]
+    at = {sim.model.supports[i].label: p0 + R0 @ sim.model.supports[i].position for i in ids}
+    np.testing.assert_allclose(sim.contact_points[ids], list(at.values()), rtol=0, atol=1e-12)
+    pads = {k: v[:2] for k, v in at.items()}
+    centre = np.mean(list(pads.values()), axis=0)
+
+    def line(pq):
+        a, b = pads[pq[0]], pads[pq[1]]
+        t = (b - a) / np.linalg.norm(b - a)
+        n = np.array([t[1], -t[0]])
+        return a, b, (n if n @ (centre - a) < 0 else -n)  # outward unit normal
+
+    a, b, n = line(edge)
+    d_G = -n @ (G[:2] - a)  # lever arm of the machine's weight, inside the edge
+    d_hook = n @ (hook[:2] - a)  # lever arm of hook and payload, outside it
+    payload = m_e * d_G / d_hook - m_hook if d_hook > 0.0 else math.inf
+    c = (m_e * G + (m_hook + payload) * hook) / (m_e + m_hook + payload) if math.isfinite(payload) else None
+    labels = sorted(pads)
+    ring = [labels[0], labels[1], labels[3], labels[2]]  # a, b, d, c: the rectangle's corners in turn
+    others = [line(p + q) for p, q in zip(ring, ring[1:] + ring[:1], strict=True) if {p, q} != set(edge)]
+    return payload, c, (a, b), [(o[0], o[2]) for o in others]
+
+
+#: (mode, swing deg, elevation deg, telescope m, tipping edge): swing 0 puts the boom over the
+#: rear (c-d; h-g on wheels), 90 over the b-d side, 180 over the front; the corner pad d lies at
+#: about 41 deg from the carrier's centre, but the tipping edge changes from c-d to b-d between
+#: 48 and 50 deg (the line from the machine's centre of mass to the hook passes the pad there),
+#: and at the front corner b from b-d to a-b between 135 and 140 deg
+RIGID_CASES = [
+    ("outriggers", 0, 40, 14.0, "cd"),
+    ("outriggers", 0, 20, 10.0, "cd"),
+    ("outriggers", 90, 40, 14.0, "bd"),
+    ("outriggers", 90, 60, 19.0, "bd"),
+    ("outriggers", -90, 78, 9.5, "ac"),
+    ("outriggers", 180, 40, 14.0, "ab"),
+    ("outriggers", 180, 20, 10.0, "ab"),
+    ("outriggers", 30, 40, 14.0, "cd"),
+    ("outriggers", 48, 40, 14.0, "cd"),  # over the corner d, on the rear side of the switch
+    ("outriggers", 50, 40, 14.0, "bd"),  # over the corner d, on the side's
+    ("outriggers", 54, 60, 19.0, "bd"),
+    ("outriggers", 135, 40, 14.0, "bd"),  # over the corner b
+    ("outriggers", 140, 40, 14.0, "ab"),
+    ("outriggers", 120, 78, 9.5, "bd"),  # the hook just outside the pads: 2.6e6 kg
+    ("wheels", 0, 40, 14.0, "gh"),
+    ("wheels", 30, 60, 14.0, "fh"),
+    ("wheels", 30, 40, 14.0, "fh"),
+    ("wheels", 180, 20, 10.0, "ef"),
+    ("wheels", 90, 78, 9.5, "fh"),
+]
+
+
+def test_the_rigid_limit_is_the_hand_moment_balance(sim):
+    """``static_payload_limit(..., compliant=False)`` against a hand moment balance about the
+    tipping edge (:func:`_hand_rigid_limit`): W_e d_G = (m_hook + m_payload) g d_hook, d the
+    horizontal distances from the line through the two supports on the load's side (the
+    undeformed pads or wheel contacts, base upright; the wheels do not enter on outriggers, the
+    rope only as the plumb drop of the hook, which leaves its lever arm alone), at rel 1e-9
+    (measured clean: at most 1.1e-15 over RIGID_CASES, round-off; 2.0e-14 for the hook just
+    outside the pads, where d_hook is 8e-3 of d_G and its round-off is amplified as much). The edge is the one the
+    centre of mass crosses: at the hand payload it lies on the named edge between its two
+    pads and inside the other three. (test_statics checks the rigid limit only as a bound:
+    the compliant one within 1.2 % under it on outriggers, and one wheels value to 0.5 kg.)"""
+    for mode, sw, el, tel, edge in RIGID_CASES:
+        pose = (math.radians(sw), math.radians(el), tel, 5.0)
+        rigid = sim.static_payload_limit(*pose, mode=mode, compliant=False)
+        hand, c, (a, b), others = _hand_rigid_limit(sim, *pose, mode, edge)
+        assert 0.0 < hand < math.inf, (mode, sw, el, tel, hand)
+        assert rigid == pytest.approx(hand, rel=1e-9, abs=0.0), (mode, sw, el, tel, edge)
+        t = (c[:2] - a) @ (b - a) / ((b - a) @ (b - a))
+        assert 0.0 < t < 1.0, (mode, sw, edge, t)  # the centre of mass reaches this edge between its pads
+        for p, n in others:
+            assert n @ (c[:2] - p) < -1e-3, (mode, sw, edge)  # and is inside the others
+    # the hook inside the pads (boom steep and short over the rear corner): nothing tips it, inf;
+    # the unloaded machine's centre of mass already outside the wheels (boom over the side): 0
+    pose = (math.radians(40), math.radians(78), 9.5, 5.0)
+    assert sim.static_payload_limit(*pose, mode="outriggers", compliant=False) == math.inf
+    assert all(_hand_rigid_limit(sim, *pose, "outriggers", e)[0] == math.inf for e in ("ab", "bd", "cd", "ac"))
+    pose = (math.radians(90), math.radians(40), 14.0, 5.0)
+    assert sim.static_payload_limit(*pose, mode="wheels", compliant=False) == 0.0
+    assert _hand_rigid_limit(sim, *pose, "wheels", "fh")[0] < 0.0
