@@ -333,12 +333,13 @@ def test_the_rigid_limit_is_the_hand_moment_balance(sim):
     tipping edge (:func:`_hand_rigid_limit`): W_e d_G = (m_hook + m_payload) g d_hook, d the
     horizontal distances from the line through the two supports on the load's side (the
     undeformed pads or wheel contacts, base upright; the wheels do not enter on outriggers, the
-    rope only as the plumb drop of the hook, which leaves its lever arm alone), at rel 1e-9
-    (measured clean: at most 1.1e-15 over RIGID_CASES, round-off; 2.0e-14 for the hook just
-    outside the pads, where d_hook is 8e-3 of d_G and its round-off is amplified as much). The edge is the one the
-    centre of mass crosses: at the hand payload it lies on the named edge between its two
-    pads and inside the other three. (test_statics checks the rigid limit only as a bound:
-    the compliant one within 1.2 % under it on outriggers, and one wheels value to 0.5 kg.)"""
+    rope only as the plumb drop of the hook, which leaves its lever arm alone), at rel 1e-9.
+    Measured clean: at most 1.1e-15 over RIGID_CASES (round-off), 2.0e-14 for the hook 18 mm
+    outside the pads (the round-off of its 3 m coordinate, 4e-16 m, is 2e-14 of that lever
+    arm). The edge is the one the centre of mass crosses: at the hand payload it lies on the
+    named edge between its two pads and inside the other three. (test_statics checks the rigid
+    limit only as a bound, the compliant one within 1.2 % under it on outriggers, and one
+    wheels value to 0.5 kg.)"""
     for mode, sw, el, tel, edge in RIGID_CASES:
         pose = (math.radians(sw), math.radians(el), tel, 5.0)
         rigid = sim.static_payload_limit(*pose, mode=mode, compliant=False)
