@@ -358,3 +358,46 @@ def test_the_rigid_limit_is_the_hand_moment_balance(sim):
     pose = (math.radians(90), math.radians(40), 14.0, 5.0)
     assert sim.static_payload_limit(*pose, mode="wheels", compliant=False) == 0.0
     assert _hand_rigid_limit(sim, *pose, "wheels", "fh")[0] < 0.0
+
+
+@pytest.mark.parametrize(
+    "swing_deg, edge, downhill_deg",
+    [(0, "cd", 90), (0, "cd", 270), (0, "cd", 30), (90, "bd", 0), (90, "bd", 180), (180, "ab", 250)],
+)
+def test_the_rigid_limit_on_a_slope_is_the_balance_of_moments_about_the_edge(swing_deg, edge, downhill_deg):
+    """On a 5 deg site slope (gravity g tilted, the ground the plane z = 0) the rigid limit is the
+    payload whose weight's moment about the tipping edge balances the machine's: with e the
+    edge's unit vector from pad a to pad b and M(p) = ((p - a) x g) . e,
+    m_payload = -m_0 M(G_0) / M(hook), G_0 and m_0 the machine's centre of mass and mass with the
+    hook block, the hook where the rope hangs along g. The rope's length does not enter (the hook
+    moves along g, which has no moment about the edge), and the rigid limit bounds the compliant
+    one from above, as on level ground. (Before, the points were projected straight down while
+    the hook hung along the tilted g: 1,196 / 1,278 / 1,435 kg for ropes of 1 / 5 / 15 m, against
+    the 2,038 kg of this balance and a compliant limit of 2,027, uphill over the rear.) Measured
+    clean: 6e-16 relative."""
+    from crane_env.physics import Gravity
+
+    model = reference().replace(gravity=Gravity(slope=math.radians(5.0), downhill=math.radians(downhill_deg)))
+    sim = Simulator(model)
+    sw, el, tel = math.radians(swing_deg), math.radians(40.0), 14.0
+    g = sim.params.gravity
+    limits = []
+    for rope in (1.0, 5.0, 12.0):
+        sim.reset(sw, el, tel, rope, payload=0.0, settle=False)
+        labels = [s.label for s in sim.model.supports]
+        a, b = (sim.contact_points[labels.index(k)] for k in edge)
+        e = (b - a) / np.linalg.norm(b - a)
+
+        def moment(p, a=a, e=e):
+            return float(np.cross(p - a, g) @ e)
+
+        hook = sim.hook_position
+        plumb = (hook - sim.boom_tip) / np.linalg.norm(hook - sim.boom_tip)
+        np.testing.assert_allclose(plumb, g / np.linalg.norm(g), rtol=0, atol=1e-9)  # the rope along g
+        hand = -sim.model.total_mass_empty * moment(sim.center_of_mass) / moment(hook)
+        rigid = sim.static_payload_limit(sw, el, tel, rope, compliant=False)
+        assert rigid == pytest.approx(hand, rel=1e-9)
+        limits.append(rigid)
+    assert limits == pytest.approx([limits[0]] * 3, rel=1e-12)
+    compliant = sim.static_payload_limit(sw, el, tel, 5.0)
+    assert 0.97 * limits[0] < compliant <= limits[0]

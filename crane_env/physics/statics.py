@@ -398,7 +398,10 @@ def static_payload_limit(
 
     ``compliant=False``: the rigid hand moment balance a load-moment chart shows: the payload
     that puts the machine's centre of mass on the edge of the support polygon (outrigger pads or
-    wheels) with the base upright and rigid; inf when the hook hangs inside the polygon.
+    wheels) with the base upright and rigid; inf when the hook hangs inside the polygon. On a
+    sloped site the points are carried along the (tilted) gravity onto the ground, so that the
+    balance is the moments of the weights about the edge and the rope's length (the hook hangs
+    along gravity) does not enter.
     """
     saved = sim._snapshot()
     try:
@@ -427,11 +430,19 @@ def _rigid_payload_limit(sim: Simulator, mode: str) -> float:
     unsettled, no payload)."""
     kinematics(sim.params, sim.x[L.Q], sim.work)
     m0 = center_of_mass(sim.params, 0.0, sim.work, sim._com)
-    c0 = sim._com[:2].copy()
-    hook = sim.work.p[7, :2].copy()
+    g = sim.params.gravity
+
+    def ground(p):
+        """p (m, world) carried along gravity onto the ground plane z = 0: where its weight's
+        line of action meets the ground (straight down on level ground; on a slope, with g
+        tilted, the balance about an edge in the ground is the balance of these points)."""
+        return p[:2] - (p[2] / g[2]) * g[:2]
+
+    c0 = ground(sim._com.copy())
+    hook = ground(sim.work.p[7].copy())
     idx = range(4) if mode == "outriggers" else range(4, 8)
     R0, p0 = sim.work.R[0], sim.work.p[0]
-    pts = np.array([(p0 + R0 @ np.array(sim.model.supports[i].position))[:2] for i in idx])
+    pts = np.array([ground(p0 + R0 @ np.array(sim.model.supports[i].position)) for i in idx])
     # the four points are the corners of a rectangle: order them counter-clockwise
     ctr = pts.mean(axis=0)
     pts = pts[np.argsort(np.arctan2(pts[:, 1] - ctr[1], pts[:, 0] - ctr[0]))]
