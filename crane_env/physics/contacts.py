@@ -163,7 +163,8 @@ def settlement_rate(g, fs, s):
 
 @njit
 def settlement_after(g, fs, s, dt):
-    """The settlement after dt (s) at the held force fs: the creep ODE's exact exponential step."""
+    """The settlement (m) after dt (s) at the held force fs (N): the creep ODE's exact
+    exponential step, s+ = c fs + (s - c fs) exp(-dt / tau)."""
     target = g[0] * fs
     return target + (s - target) * math.exp(-dt / g[1])
 
@@ -512,8 +513,12 @@ def bristle_rates(prm, x, out, w, xdot):
 
 @njit
 def update_ground(prm, x, out, w, t, dt):
-    """Advance settlement (exact exponential step of the creep ODE at constant force) and start
-    a failure when a pad's pressure first exceeds its bearing capacity."""
+    """Advance settlement and start a failure when a pad's pressure first exceeds its bearing
+    capacity. The settlement takes the creep ODE's exact exponential step at a held force: the
+    pad spring's force at the step's end state, with the ground still at the settlement of the
+    step's start (its ``out[IGY]``). That lag makes the scheme first order in dt: against the
+    Duhamel integral of the spring force, 6.3e-6 m off at 1/600 s and 1.6e-6 m at 1/2400 s on
+    settlements up to 8.9 mm (``tests/test_ground_models.py``)."""
     for i in range(NS):
         g = prm.ground[i]
         fn = out[IFN + i]

@@ -22,7 +22,8 @@ so the parts that are not linearised (inertia, Coriolis and gravity terms) keep 
 Without a history (the first step after a reset or a load drop, a step ratio beyond
 ``BDF_MAX_RATIO``, contact events) the same code is backward Euler (alpha = omega = 0, gam = 1),
 MuJoCo's ``implicitfast`` route extended by the dt^2 K term. The bristle states get their own
-backward-Euler update at the new velocity, settlement an exact exponential step, the spools and
+backward-Euler update at the new velocity, settlement an exact exponential step at the held
+spring force (first order: the ground enters one step late, ``contacts.update_ground``), the spools and
 the pump's swash plate exact first-order steps at the held command (first order where they
 couple back). The ground under the supports and the servo references enter at the step's end.
 
