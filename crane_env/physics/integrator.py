@@ -23,9 +23,9 @@ Without a history (the first step after a reset or a load drop, a step ratio bey
 ``BDF_MAX_RATIO``, contact events) the same code is backward Euler (alpha = omega = 0, gam = 1),
 MuJoCo's ``implicitfast`` route extended by the dt^2 K term. The bristle states get their own
 backward-Euler update at the new velocity, settlement an exact exponential step at the held
-spring force (first order: the ground enters one step late, ``contacts.update_ground``), the spools and
-the pump's swash plate exact first-order steps at the held command (first order where they
-couple back). The ground under the supports and the servo references enter at the step's end.
+spring force (first order: the ground enters one step late, ``contacts.update_ground``), the
+spools and the pump's swash plate exact first-order steps at the held command (first order where
+they couple back). The ground under the supports and the servo references enter at the step's end.
 
 Contact events: the compression-only law switches when a support lands or lifts. After each
 velocity solve the contacts' end-of-step state is predicted (``contact_active_set``); a contact
