@@ -333,7 +333,8 @@ def spatial_inertias(prm, payload, w):
     """World-frame spatial inertia of each body about the world origin, and the composites.
 
     I_O = [[I_c + m [c]x [c]x^T, m [c]x], [m [c]x^T, m 1]] with c the world CoG. The payload
-    (kg) is a point mass at the hook (frame 13 origin, body 7).
+    (kg) is a point mass at the hook block's CoG (body 7, frame 13; the frame's origin on the
+    reference crane).
     """
     for bi in range(NB):
         m = prm.body_mass[bi]

@@ -439,7 +439,9 @@ def _rigid_payload_limit(sim: Simulator, mode: str) -> float:
         return p[:2] - (p[2] / g[2]) * g[:2]
 
     c0 = ground(sim._com.copy())
-    hook = ground(sim.work.p[7].copy())
+    # the payload hangs at the hook block's centre of gravity, as in the dynamics
+    # (``dynamics.spatial_inertias``) and ``center_of_mass``: the frame-13 origin on the reference crane
+    hook = ground(sim.work.p[7] + sim.work.R[7] @ sim.params.body_com[7])
     idx = range(4) if mode == "outriggers" else range(4, 8)
     R0, p0 = sim.work.R[0], sim.work.p[0]
     pts = np.array([ground(p0 + R0 @ np.array(sim.model.supports[i].position)) for i in idx])
