@@ -398,6 +398,27 @@ def test_the_rigid_limit_on_a_slope_is_the_balance_of_moments_about_the_edge(swi
         rigid = sim.static_payload_limit(sw, el, tel, rope, compliant=False)
         assert rigid == pytest.approx(hand, rel=1e-9)
         limits.append(rigid)
+    # the named edge is the one the centre of mass crosses: with the limit on the hook, the
+    # centre of mass carried along g onto the ground lies on that edge, between its two pads, and
+    # inside the other three (as the unloaded machine's, which stands)
+    c0 = sim.center_of_mass.copy()
+    sim.reset(sw, el, tel, 12.0, payload=limits[-1], settle=False)
+    pads = {s.label: sim.contact_points[i] for i, s in enumerate(sim.model.supports) if s.kind == "outrigger"}
+    ring = ["a", "b", "d", "c"]  # the rectangle's corners in turn
+
+    def carried(p):
+        return p - (p[2] / g[2]) * g
+
+    for p, q in zip(ring, ring[1:] + ring[:1], strict=True):
+        a, b = pads[p], pads[q]
+        e = (b - a) / np.linalg.norm(b - a)
+        m_p, m_0 = (float(np.cross(c - a, g) @ e) for c in (sim.center_of_mass, c0))
+        if {p, q} == set(edge):
+            assert abs(m_p) < 1e-9 * abs(m_0)
+            along = (carried(sim.center_of_mass) - carried(a)) @ (carried(b) - carried(a))
+            assert 0.0 < along < np.sum((carried(b) - carried(a)) ** 2)
+        else:
+            assert m_p * m_0 > 0.0, f"the centre of mass crossed the edge {p}{q} first"
     assert limits == pytest.approx([limits[0]] * 3, rel=1e-12)
     compliant = sim.static_payload_limit(sw, el, tel, 5.0)
     assert 0.97 * limits[0] < compliant <= limits[0]

@@ -86,7 +86,8 @@ def _with_wheels_at(z):
 
 def test_the_new_checks_leave_the_models_that_work_alone():
     """The checks above refuse only what cannot be simulated as documented: a longer telescope
-    with a cylinder that spans it, a hook of any positive mass and wheels 1 mm clear stay valid."""
+    with a cylinder that spans it (to rounding), a hook of any positive mass and wheels 1 mm clear
+    stay valid."""
     m = reference()
     longer = m.replace(
         geometry=dataclasses.replace(m.geometry, telescope_range=(9.5, 25.0)),
@@ -95,6 +96,14 @@ def test_the_new_checks_leave_the_models_that_work_alone():
         ),
     )
     assert longer.geometry.telescope_range == (9.5, 25.0)
+    # a stroke that spans the range exactly in decimals (9.7 + 9.6 = 19.299999999999997)
+    exact = m.replace(
+        geometry=dataclasses.replace(m.geometry, telescope_range=(9.7, 19.3)),
+        hydraulics=dataclasses.replace(
+            m.hydraulics, telescope_retracted=9.7, telescope=dataclasses.replace(m.hydraulics.telescope, stroke=9.6)
+        ),
+    )
+    assert exact.hydraulics.telescope.stroke == 9.6
     assert _with_body(13, mass=1.0).geometry.hook_mass == 1.0
     pads = m.lowest_contact("outrigger")
     assert _with_wheels_at(pads + 1e-3).wheel_gap == pytest.approx(1e-3)

@@ -285,7 +285,7 @@ def test_load_sway_frequency_is_the_compound_pendulum(pose, plane):
     ``w / w0 - 1``, from the upward zero crossings over 30 s): -0.004 % to -0.038 % (the
     amplitude's own correction, -theta^2/16, is -0.0025 %); leaving out I moves the empty hook
     on 5 m by 0.13 %. The rope and the pads' damping hardly take energy: the amplitude holds
-    within 2 %."""
+    within 0.5 % (measured: at most 0.20 % over the 30 s)."""
     sim = Simulator(_stiff_pads())
     sim.reset(swing=math.pi, **pose)
     length = float(np.linalg.norm(sim.hook_position - sim.boom_tip))
@@ -309,4 +309,4 @@ def test_load_sway_frequency_is_the_compound_pendulum(pose, plane):
     w0 = math.sqrt(m * g * length / (m * length**2 + inertia))
     assert w == pytest.approx(w0, rel=1e-3), f"sway {w:.5f} rad/s against {w0:.5f}"
     first, last = np.abs(x[: n // 3]).max(), np.abs(x[-n // 3 :]).max()
-    assert last == pytest.approx(first, rel=0.02)
+    assert last == pytest.approx(first, rel=5e-3)

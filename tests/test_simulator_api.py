@@ -246,9 +246,9 @@ def test_a_copied_simulator_keeps_its_parameters_read_only_and_runs_as_the_origi
 
 def test_the_ideal_drive_stops_at_the_ends_of_the_joints_ranges():
     """``command_ideal``: a target outside a joint's range is refused, naming the joint; a rate
-    that would carry the reference past the end of the range stops it there (the servo's gain
-    beats the end stop's stiffness, so a reference that ran on pushed the joint through the stop:
-    the rope to -0.7 m, the telescope to 42 m, with status 0). Hoisting in at 1 m/s for 10 s
+    that would carry the reference past the end of the range stops it there (a reference that
+    ran on pushed the joint into the stop, to the stiffness-weighted balance of the two: the rope
+    to -0.7 m, the telescope to 21.3 m against its 19 m end, with status 0). Hoisting in at 1 m/s for 10 s
     leaves the rope at its shortest, telescoping out at 0.5 m/s for 30 s the telescope at its
     longest, luffing up at 0.1 rad/s for 20 s the boom at the top of its range, each held there
     to within the servo's static sag (under 5 mm, 1 mrad)."""

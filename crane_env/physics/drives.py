@@ -69,7 +69,9 @@ def servo_force(prm, x, drive, m, tref):
 
     The references of the boom, the telescope and the rope (m = 1-3) stop at the ends of the
     joint's range (``prm.limits``, the end stops' positions), with their rate: a servo whose
-    reference ran on past a stop would push through it (its gain beats the stop's stiffness)."""
+    reference ran on past a stop would push the joint into it, to the stiffness-weighted balance
+    of the reference and the stop (the telescope 2.3 m beyond its end with its reference 8 m past
+    it: 8 m x 2e8 / (2e8 + 5e8) N/m)."""
     kp = prm.servo[m, 0]
     kd = prm.servo[m, 1]
     vi = 6 + DRIVEN[m]

@@ -618,8 +618,9 @@ class CraneModel:
                 f"elevation range up to {self.geometry.elevation_range_deg[1]} deg (needs {need:.3f} m)"
             )
         # the telescope cylinder spans the telescope's range within its stroke (q9 = retracted + X)
+        # (to 1 nm: a stroke that spans the range in decimals, 9.7 + 9.6 against 19.3, must pass)
         lo, hi = self.geometry.telescope_range
-        if h.telescope_retracted > lo or h.telescope_retracted + h.telescope.stroke < hi:
+        if h.telescope_retracted > lo + 1e-9 or h.telescope_retracted + h.telescope.stroke < hi - 1e-9:
             raise ValueError(
                 f"CraneModel.hydraulics.telescope.stroke {h.telescope.stroke!r} m from telescope_retracted "
                 f"{h.telescope_retracted!r} m must span the geometry's telescope_range {(lo, hi)} m"
