@@ -15,9 +15,12 @@ import numpy as np
 
 from crane_env.physics.state import DRIVEN, IDRUM, NFUN, VJ0, layout
 
+#: types that ``float()`` accepts but that are no quantity (True would pass as 1.0 m, 1.0 s, ...)
+NOT_A_QUANTITY = (str, bytes, bool, np.bool_)
+
 
 def _pos(owner: str, name: str, value: float, allow_zero: bool = False) -> float:
-    if isinstance(value, (str, bytes, bool, np.bool_)) or value is None:  # a bool is no quantity
+    if isinstance(value, NOT_A_QUANTITY) or value is None:
         raise ValueError(f"{owner}.{name} must be a finite number, got {value!r}")
     v = float(value)
     if not math.isfinite(v) or v < 0.0 or (v == 0.0 and not allow_zero):
@@ -83,9 +86,7 @@ class Actuator:
             object.__setattr__(self, "stroke", _pos("Actuator", "stroke", self.stroke))
             if self.A2 > self.A1:
                 raise ValueError(f"Actuator.A2 (rod side) must not exceed A1, got {self.A2!r} > {self.A1!r}")
-        elif (
-            isinstance(self.stroke, (str, bytes, bool, np.bool_)) or self.stroke is None or not float(self.stroke) > 0.0
-        ):
+        elif isinstance(self.stroke, NOT_A_QUANTITY) or self.stroke is None or not float(self.stroke) > 0.0:
             # a motor turns without end: inf, or any positive number, which nothing reads
             raise ValueError(f"Actuator.stroke of a motor must be > 0 (inf: unbounded), got {self.stroke!r}")
 

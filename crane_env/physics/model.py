@@ -28,7 +28,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from crane_env.physics.hydraulic_model import Hydraulics, pack_hydraulics
+from crane_env.physics.hydraulic_model import NOT_A_QUANTITY, Hydraulics, pack_hydraulics
 from crane_env.physics.state import (
     HULL_BODY,
     HULL_FIRST,
@@ -93,8 +93,7 @@ FRICTION_LEVELS = {"high": (0.9, 0.7), "medium": (0.1, 0.06), "low": (0.08, 0.03
 
 # --------------------------------------------------------------------------- validation helpers
 def _finite(owner: str, name: str, value: float) -> float:
-    # a bool is no quantity (True would pass as 1.0 s, 1.0 m/N, ...)
-    if isinstance(value, (str, bytes, bool, np.bool_)) or value is None:
+    if isinstance(value, NOT_A_QUANTITY) or value is None:
         raise ValueError(f"{owner}.{name} must be a finite number, got {value!r}")
     v = float(value)
     if not math.isfinite(v):
@@ -388,7 +387,7 @@ class Ground:
         _set(self, "creep_time", _positive("Ground", "creep_time", self.creep_time))
         for name in ("failure_time", "bearing_capacity"):  # numbers that may be inf
             v = getattr(self, name)
-            if isinstance(v, (str, bytes, bool, np.bool_)) or v is None:
+            if isinstance(v, NOT_A_QUANTITY) or v is None:
                 raise ValueError(f"Ground.{name} must be a number, got {v!r}")
             _set(self, name, float(v))
         if math.isnan(self.failure_time) or self.failure_time < 0.0:
