@@ -39,7 +39,13 @@ Routes (``ROUTES``; every option is off in the default model):
 - ``theta`` (b', a scheme option): the pressure-velocity coupling's weight of the step's end
   0.8 instead of BDF2's 1 (``Hydraulics.pressure_theta``): less phase error on every oil
   column, less numerical damping;
-- ``mr+theta``, ``mr+theta+leak95``: the combinations.
+- ``loc`` (c, a scheme option): events located (``CraneModel.event_scheme = "located"``): a
+  contact event's step halved where the event lies down to 1/9600 s and its transient in BDF2
+  substeps of up to 1/2400 s, instead of the whole step and a 2/600 s tail in backward-Euler
+  substeps of 1/9600 s; a hydraulic event's step halved down to 1/2400 s instead of split whole
+  into substeps of 1/2400 s. The manoeuvre has both kinds (its wheels and outriggers lift and
+  land, its relief valves open); the ``env`` scenario's random levers rock the crane far more;
+- ``mr+theta``, ``mr+theta+leak95``, ``mr+theta+loc``, ``mr600+theta+loc``: the combinations.
 """
 
 from __future__ import annotations
@@ -66,17 +72,20 @@ for p in (ROOT, ROOT / "tests", ROOT / "benchmarks"):
 CACHE = ROOT / "out" / "moonshot"
 
 
-def _route(eta_v: float | None = None, winch_substep: float = 0.0, pressure_theta: float = 1.0):
-    def make():
+def _route(
+    eta_v: float | None = None, winch_substep: float = 0.0, pressure_theta: float = 1.0, event_scheme="substeps"
+):
+    def make() -> dict:
         from crane_env.physics.hydraulic_model import Hydraulics
 
         hyd = Hydraulics(winch_substep=winch_substep, pressure_theta=pressure_theta)
-        return hyd if eta_v is None else hyd.with_motor_leakage(eta_v=eta_v)
+        hyd = hyd if eta_v is None else hyd.with_motor_leakage(eta_v=eta_v)
+        return {"hydraulics": hyd, "event_scheme": event_scheme}
 
     return make
 
 
-#: name -> (description, factory of the route's Hydraulics)
+#: name -> (description, factory of the route's changes to the reference CraneModel)
 ROUTES = {
     "paper": ("the paper's model, the default scheme", _route()),
     "leak95": ("(a) motor leakage, eta_v 0.95 (C = 5.0e-12 m^3/(s Pa))", _route(0.95)),
@@ -86,6 +95,12 @@ ROUTES = {
     "mr+theta": ("(b + b') both", _route(None, 1 / 1200, 0.8)),
     "mr600+theta": ("(b + b') both, substeps of <= 1/600 s", _route(None, 1 / 600, 0.8)),
     "mr+theta+leak95": ("(a + b + b') all three", _route(0.95, 1 / 1200, 0.8)),
+    "loc": ("(c) events located (CraneModel.event_scheme)", _route(event_scheme="located")),
+    "mr+theta+loc": ("(b + b' + c)", _route(None, 1 / 1200, 0.8, "located")),
+    "mr600+theta+loc": (
+        "(b + b' + c), winch substeps of <= 1/600 s: crane_env.physics.fast_scheme() at 1/300 s",
+        _route(None, 1 / 600, 0.8, "located"),
+    ),
 }
 BASELINE = ("paper", Fraction(1, 600))
 #: the env of the ``env`` speed scenario (RL's workload: random actions, events included)
@@ -127,12 +142,13 @@ def reference_for(hyd, fresh: bool = False) -> dict:
     return ref
 
 
-def accuracy(hyd, dt: float, fresh: bool = False) -> dict:
-    """Errors of the step at dt against the reference of the same drive (the test's criteria)."""
+def accuracy(changes: dict, dt: float, fresh: bool = False) -> dict:
+    """Errors of the step at dt against the reference of the same drive (the test's criteria);
+    ``changes``: the route's (``ROUTES``), its drive and its contact-event scheme."""
     import test_hydraulics_accuracy as A
 
-    ref = reference_for(hyd, fresh)
-    step = A.step_run(dt, hyd)
+    ref = reference_for(changes["hydraulics"], fresh)
+    step = A.step_run(dt, changes["hydraulics"], changes["event_scheme"])
     e = A.errors(step, A.on_grid(ref, dt))
     names = (*A.POSITIONS, "swing arc")
     worst = max(names, key=lambda n: e[n])
@@ -202,8 +218,8 @@ def speed(configs: dict, repeats: int, env_steps: int = 600) -> dict:
     pose, _ = B._poses()
     B.POSE.update(pose)
     sims = {}
-    for name, (hyd, dt) in configs.items():
-        sims[name] = Simulator(reference().replace(hydraulics=hyd), dt=float(dt))
+    for name, (changes, dt) in configs.items():
+        sims[name] = Simulator(reference().replace(**changes), dt=float(dt))
     sched = B.LIFT_SCHEDULE
     total = sum(t for _, t in sched)
 
@@ -221,8 +237,8 @@ def speed(configs: dict, repeats: int, env_steps: int = 600) -> dict:
 
     envs = {}
     if env_steps > 0:
-        for name, (hyd, dt) in configs.items():
-            envs[name] = _EnvRun(reference().replace(hydraulics=hyd, dt=float(dt)), env_steps)
+        for name, (changes, dt) in configs.items():
+            envs[name] = _EnvRun(reference().replace(**changes, dt=float(dt)), env_steps)
     for sim in sims.values():  # compile, warm up
         B.setup_full_lift(sim)
         sim.command_valves((0, 0, 0, 8))
@@ -285,23 +301,23 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--repeats must be >= 1, got {args.repeats}")
     if args.env_steps < 0:
         ap.error(f"--env-steps must be >= 0, got {args.env_steps}")
-    hyds = {r: ROUTES[r][1]() for r in set(routes) | {BASELINE[0]}}
-    configs = {(r, dt): (hyds[r], dt) for r in routes for dt in dts}
+    route_changes = {r: ROUTES[r][1]() for r in set(routes) | {BASELINE[0]}}
+    configs = {(r, dt): (route_changes[r], dt) for r in routes for dt in dts}
     print(f"cpu affinity: {pinned}; clock: {args.clock}; repeats: {args.repeats}", flush=True)
     for r in routes:
         print(f"route {r}: {ROUTES[r][0]}")
 
     acc = {}
     if not args.no_accuracy:
-        for (r, dt), (hyd, _) in configs.items():
-            e = accuracy(hyd, float(dt), args.fresh)
+        for (r, dt), (changes, _) in configs.items():
+            e = accuracy(changes, float(dt), args.fresh)
             acc[(r, dt)] = e
             print(f"{r} {_dt_label(dt)}: {e['describe']}", flush=True)
 
     spd = {}
     if not args.no_speed:
         timing = dict(configs)
-        timing.setdefault(BASELINE, (hyds[BASELINE[0]], BASELINE[1]))
+        timing.setdefault(BASELINE, (route_changes[BASELINE[0]], BASELINE[1]))
         both = speed(timing, args.repeats, args.env_steps)
         spd = both[args.clock]
     scenarios = [sc for sc in SCENARIOS if spd and sc in spd[BASELINE]]

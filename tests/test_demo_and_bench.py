@@ -242,18 +242,22 @@ def test_bench_quarter_power_times_both_forms_and_counts_the_bits_they_differ_in
 def test_bench_moonshot_times_the_env_workload_and_counts_its_events(tmp_path):
     """benchmarks/bench_moonshot.py --no-accuracy: each route is timed on the env's random actions
     too, and the event counts per control step are those of its step (60 physics steps of 1/600 s
-    in the 0.1 s control step, 30 of 1/300 s), the same in every repeat (the same steps replayed)."""
+    in the 0.1 s control step, 30 of 1/300 s), the same in every repeat (the same steps replayed);
+    a route that changes the model beyond its drive (``loc``, the located contact events) too."""
     script = str(ROOT / "benchmarks" / "bench_moonshot.py")
     js = tmp_path / "moon.json"
-    args = ["--no-accuracy", "--routes", "paper", "--dts", "1/300", "--repeats", "2", "--env-steps", "30"]
+    args = ["--no-accuracy", "--routes", "paper,loc", "--dts", "1/300", "--repeats", "2", "--env-steps", "30"]
     r = _run([sys.executable, script, *args, "--json", str(js)], timeout=900)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "RTF CraneRecover-v1, random actions | ratio |" in r.stdout
     counts = dict(re.findall(r"^  (paper 1/\d+): (physics steps .*)$", r.stdout, re.M))
-    assert set(counts) == {"paper 1/300", "paper 1/600"}, r.stdout
+    counts |= dict(re.findall(r"^  (loc 1/\d+): (physics steps .*)$", r.stdout, re.M))
+    assert set(counts) == {"paper 1/300", "paper 1/600", "loc 1/300"}, r.stdout
     assert counts["paper 1/300"].startswith("physics steps 30.0,")
+    assert counts["loc 1/300"].startswith("physics steps 30.0,")
     assert counts["paper 1/600"].startswith("physics steps 60.0,")
-    (row,) = json.loads(js.read_text())["rows"]
+    row, loc = json.loads(js.read_text())["rows"]
+    assert loc["route"] == "loc" and len(loc["rtf_env"]) == 2
     assert len(row["rtf_env"]) == 2 and all(v > 0 for v in row["rtf_env"])
     assert row["env_counts_per_step"]["physics steps"] == 30.0
     assert row["env_counts_per_step"]["contact-event substeps"] >= 0.0

@@ -74,10 +74,15 @@ POSITIONS = ("boom X", "telescope q9", "rope q13", "drum L_d")
 _CHAMBERS = [f"{f} P{s}" for f in ("swing", "boom", "telescope", "winch") for s in (1, 2)]
 
 
-def manoeuvre_start(dt: float | None = None, hydraulics: Hydraulics | None = None) -> Simulator:
+def manoeuvre_start(
+    dt: float | None = None, hydraulics: Hydraulics | None = None, event_scheme: str = "substeps"
+) -> Simulator:
     """The manoeuvre's start at step dt (default model.dt), on the reference crane or with another
-    drive (``hydraulics``, e.g. ``Hydraulics().with_motor_leakage()``)."""
-    model = None if hydraulics is None else reference().replace(hydraulics=hydraulics)
+    drive (``hydraulics``, e.g. ``Hydraulics().with_motor_leakage()``) or contact-event scheme
+    (``CraneModel.event_scheme``)."""
+    model = reference().replace(event_scheme=event_scheme)
+    if hydraulics is not None:
+        model = model.replace(hydraulics=hydraulics)
     sim = Simulator(model, dt=dt)
     sim.reset(drive="hydraulic", **POSE)
     return sim
@@ -98,9 +103,9 @@ def _split(a: np.ndarray) -> dict:
     }
 
 
-def step_run(dt: float | None = None, hydraulics: Hydraulics | None = None) -> dict:
+def step_run(dt: float | None = None, hydraulics: Hydraulics | None = None, event_scheme: str = "substeps") -> dict:
     """The manoeuvre with the fixed step; the state after every step."""
-    sim = manoeuvre_start(dt, hydraulics)
+    sim = manoeuvre_start(dt, hydraulics, event_scheme)
     rows = []
     tic = time.perf_counter()
     for u, dur in SEGMENTS:
@@ -316,3 +321,37 @@ def test_motor_leakage_keeps_the_criteria_at_the_default_step():
     hyd = Hydraulics().with_motor_leakage(eta_v=0.95)
     e = errors(step_run(None, hyd), on_grid(reference_run(hydraulics=hyd), CraneModel.dt))
     _assert_criteria(e, CraneModel.dt, "motor leakage eta_v 0.95")
+
+
+@pytest.mark.parametrize(
+    "dt, hyd", [(CraneModel.dt, None), (1.0 / 300.0, MOONSHOT)], ids=["default drive 1_600", "moonshot 1_300"]
+)
+def test_located_events_meet_the_criteria_and_cost_fewer_solves(dt, hyd):
+    """``CraneModel.event_scheme = "located"`` (the events located by halving,
+    tests/test_located_events.py): the manoeuvre, whose relief valves open and whose wheels and
+    outriggers lift and land, meets criteria 1 and 2 at the default step and, with the moonshot's
+    options, at 1/300 s, and its events cost fewer solves. Measured: 1.44 % and 0.25 mm at 1/600
+    s (the default scheme 1.47 %, 0.38 mm), 1.27 % and 0.45 mm at 1/300 s (1.37 %, 0.55 mm);
+    hydraulic-event solves 16 against 24 and 41 against 80, contact-event solves 189 against 464
+    and 116 against 832."""
+    e = errors(step_run(dt, hyd, "located"), on_grid(reference_run(), dt))
+    _assert_criteria(e, dt, f"located events, {'moonshot options' if hyd else 'default drive'}")
+    counts = {}
+    for scheme in ("substeps", "located"):
+        sim = manoeuvre_start(dt, hyd, scheme)
+        for u, dur in SEGMENTS:
+            sim.command_valves(u)
+            assert sim.advance(round(dur / sim.dt) * sim.dt) == 0
+        counts[scheme] = sim.work.counts[[L.CNT_HYD_EVENT, L.CNT_CONTACT_EVENT]]
+    assert np.all(counts["located"] <= 0.75 * counts["substeps"]), counts
+
+
+def test_the_fast_scheme_meets_the_criteria():
+    """``crane_env.physics.fast_scheme()`` (1/300 s, winch substeps of 1/600 s, theta 0.8, events
+    located) against the default model's reference: criteria 1 and 2. Measured 1.53 % (winch P1)
+    and 0.35 mm (the rope)."""
+    from crane_env.physics import fast_scheme
+
+    m = fast_scheme()
+    e = errors(step_run(m.dt, m.hydraulics, m.event_scheme), on_grid(reference_run(), m.dt))
+    _assert_criteria(e, m.dt, "fast_scheme()")

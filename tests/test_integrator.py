@@ -66,17 +66,18 @@ POSE = dict(elevation=40.0 * DEG, telescope=14.0, rope=5.0)
 
 
 # --------------------------------------------------------------------------- scenarios
-# Each returns (sim at its start, duration s). ``dt`` is the physics step.
+# Each returns (sim at its start, duration s). ``dt`` is the physics step, ``model`` the
+# CraneModel (default the reference crane; tests/test_located_events.py passes an option).
 
 
-def rocking_swing(dt: float | None = None):
+def rocking_swing(dt: float | None = None, model=None):
     """1.2 t on the hook, the superstructure swinging steadily at 0.2 rad/s (1.9 rpm) from
     -170 deg through the weak diagonal direction (-135 deg, over outrigger a). Outrigger d
     (rear right) unloads, lifts off, the base rocks onto the three others and sets back down on
     d as the boom swings past (quasi-statically: tilt stays below 0.1 deg). The crane starts
     settled and already swinging (joint rate = servo reference rate), so the ideal servo
     gives no step kick at t = 0."""
-    sim = Simulator(dt=MECH_DT if dt is None else dt)
+    sim = Simulator(model, dt=MECH_DT if dt is None else dt)
     sim.reset(swing=-170.0 * DEG, payload=1200.0, **POSE)
     rate = 0.2
     x = sim.get_state()
@@ -86,26 +87,26 @@ def rocking_swing(dt: float | None = None):
     return sim, 5.5
 
 
-def settle_from_rest(dt: float | None = None):
+def settle_from_rest(dt: float | None = None, model=None):
     """Released unsettled, supports just touching, boom over the front with 1.5 t."""
-    sim = Simulator(dt=MECH_DT if dt is None else dt)
+    sim = Simulator(model, dt=MECH_DT if dt is None else dt)
     sim.reset(swing=math.pi, payload=1500.0, settle=False, **POSE)
     return sim, 2.0
 
 
-def tip_ground_failure(dt: float | None = None):
+def tip_ground_failure(dt: float | None = None, model=None):
     """3 t at swing -135 deg (stable, settled on a, b, c); at t = 0.2 s the ground under the
     most loaded outrigger a (front left) fails (Weibull, 0.4 m deep): the crane tips over a."""
     grounds = [Ground()] * 8
     grounds[0] = Ground.failing(at=0.2)
-    sim = Simulator(dt=MECH_DT if dt is None else dt)
+    sim = Simulator(model, dt=MECH_DT if dt is None else dt)
     sim.reset(swing=-135.0 * DEG, payload=3000.0, grounds=tuple(grounds), **POSE)
     return sim, 3.0
 
 
-def tip_beyond_limit(dt: float | None = None):
+def tip_beyond_limit(dt: float | None = None, model=None):
     """3 t over the rear (swing 0): beyond the static limit, no equilibrium; it tips back."""
-    sim = Simulator(dt=MECH_DT if dt is None else dt)
+    sim = Simulator(model, dt=MECH_DT if dt is None else dt)
     sim.reset(swing=0.0, payload=3000.0, **POSE)
     return sim, 3.0
 

@@ -5,7 +5,18 @@ algorithms in :mod:`.dynamics`, :mod:`.contacts`, :mod:`.integrator`, :mod:`.mea
 Python-level :class:`Simulator` in :mod:`.simulator`.
 """
 
-from crane_env.physics.model import CraneModel, Gravity, Ground, LuGre, Support, pack, reference
+from crane_env.physics.model import CraneModel, Gravity, Ground, LuGre, Support, fast_scheme, pack, reference
 from crane_env.physics.simulator import Simulator, Stability
 
-__all__ = ["CraneModel", "Ground", "Gravity", "LuGre", "Support", "Simulator", "Stability", "pack", "reference"]
+__all__ = [
+    "CraneModel",
+    "Ground",
+    "Gravity",
+    "LuGre",
+    "Support",
+    "Simulator",
+    "Stability",
+    "fast_scheme",
+    "pack",
+    "reference",
+]

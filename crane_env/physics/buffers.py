@@ -35,6 +35,7 @@ PARAM_SHAPES = (
     ("limits", (3, 5)),
     ("hull_pos", (NHULL, 3)),
     ("hull_box", (NHG, 6)),
+    ("scheme", (1,)),
 )
 WORK_SHAPES = (
     ("R", (NB, 3, 3)),

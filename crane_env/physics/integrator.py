@@ -41,6 +41,19 @@ closing, a cavitation void opening or filling within the step (``hydraulic_event
 the step into BDF2 substeps of at most ``HYD_EVENT_SUBSTEP_LENGTH`` (1/2400 s: 4 at 1/600 s;
 the make-up valves' opening is no event: their laminar orifice law is linear through it).
 
+``CraneModel.event_scheme = "located"`` (an option; the default is the scheme above) resolves an
+event at a cost that does not grow with the step. A contact event (``_located``): the event's
+step is halved, and the half that holds the event halved again, down to ``EVENT_SUBSTEP_LENGTH``,
+the substeps without an event committed as they come (BDF2); the event's substep and the one
+after it are backward Euler, then the substeps double (BDF2) up to ``EVENT_TAIL_SUBSTEP`` (1/2400
+s), the length at which the tail's steps are split. A hydraulic event (``_located_hydraulic``):
+the same halving down to ``HYD_EVENT_SUBSTEP_LENGTH``, BDF2 throughout. Under random levers
+(``benchmarks/bench_moonshot.py``'s ``env`` scenario) a control step then takes 10.2 contact-event
+substeps instead of 28.5 at 1/600 s, and at 1/300 s (with the winch substeps and theta 0.8)
+11.5 instead of 43.1 and 9.2 hydraulic-event substeps instead of 13.0; the option meets the same
+contact criteria (tests/test_located_events.py) and hydraulic criteria
+(tests/test_hydraulics_accuracy.py). ``model.fast_scheme`` combines it with those options.
+
 The default physics step is ``CraneModel.dt`` = 1/600 s; its accuracy against a Radau
 reference (rtol 1e-9) is tested in tests/test_integrator.py and tests/test_hydraulics_accuracy.py.
 The step is set by the hydraulics: the winch drum (J / r^2 = 1.6 t) on its motor's oil columns
@@ -165,6 +178,11 @@ EVENT_TAIL_TIME = 2.0 / 600.0
 #: s, the longest substep of a step in which a hydraulic valve (relief, make-up) or a void
 #: switches: 1/2400 s, the default step in 4 substeps
 HYD_EVENT_SUBSTEP_LENGTH = 1.0 / 2400.0
+#: s, under ``CraneModel.event_scheme = "located"``: the longest BDF2 substep of a contact
+#: event's transient (the steps of its tail and the rest of its own step), 1/2400 s
+EVENT_TAIL_SUBSTEP = 1.0 / 2400.0
+#: ``Params.scheme`` of ``CraneModel.event_scheme = "located"`` (model.EVENT_SCHEMES)
+SCHEME_LOCATED = 1.0
 
 
 @njit
@@ -472,6 +490,94 @@ def _commit_multirate(prm, x, xp, drive, w, out, dt, alpha, gam, e_pump, e_diss,
 
 
 @njit
+def _located(prm, cfg, x, drive, w, out, dt, changed):
+    """The step of dt (s) with a contact event (``changed``: found by the full step's solve) or
+    in an event's tail, under ``CraneModel.event_scheme = "located"``: substeps from the step's
+    start, each solved with the active set iterated. A substep longer than
+    ``EVENT_SUBSTEP_LENGTH`` in which the active set changes is halved and solved again, so the
+    event is located to that length at a cost of about log2(dt / EVENT_SUBSTEP_LENGTH) solves
+    instead of resolving the whole step at it; a substep in which it does not change is
+    committed (BDF2 on the history, ratio <= 2 or backward Euler). The substep that holds the
+    event, and the one after it, are backward Euler (the force's kink lies in them: monotone,
+    as the default scheme's substeps); after it the substeps double, BDF2, up to
+    ``EVENT_TAIL_SUBSTEP``, and the steps of the ``EVENT_TAIL_TIME`` after it are split into
+    BDF2 substeps of that length while the contact transient decays; a new event in them is
+    located the same way and restarts the tail. Returns the status."""
+    xp = w.xp
+    hmin = EVENT_SUBSTEP_LENGTH * (1.0 + 1.0e-9)
+    tail_h = dt / event_substeps(dt, EVENT_TAIL_SUBSTEP)
+    if changed:
+        h = 0.5 * dt
+        hmax = 0.5 * dt  # until the event is found
+    else:
+        h = tail_h
+        hmax = tail_h
+    fresh = False  # backward Euler for the next substep (the event's, and the one after it)
+    rem = dt
+    while rem > 1.0e-9 * dt:
+        if h > rem or rem - h < 1.0e-6 * dt:
+            h = rem
+        if fresh:
+            a, g, o = 0.0, 1.0, 0.0
+        else:
+            a, g, o = bdf_coefficients(x, h)
+        predict(x, xp, o)
+        status, ch, _e, ep, ed, ew = _solve(prm, cfg, xp, drive, w, out, h, a - o, g)
+        w.counts[CNT_CONTACT_EVENT] += 1.0
+        if status != STATUS_OK:
+            return status
+        if ch and h > hmin:
+            h = 0.5 * h  # the event lies within: look closer
+            continue
+        if ch and not fresh:
+            fresh = True  # the substep with the kink in backward Euler
+            continue
+        status = _commit(prm, x, xp, drive, w, out, h, a, g, ep, ed, ew)
+        if status != STATUS_OK:
+            return status
+        rem -= h
+        if ch:  # the event resolved in this substep: the tail from here, backward Euler first
+            x[IEVT] = EVENT_TAIL_TIME
+            hmax = tail_h
+        else:
+            fresh = False
+            h = min(2.0 * h, hmax)
+    return STATUS_OK
+
+
+@njit
+def _located_hydraulic(prm, cfg, x, drive, w, out, dt):
+    """The step of dt (s) with a hydraulic event (a relief valve, a make-up valve or a void
+    switching, ``hydraulic_event``) under ``CraneModel.event_scheme = "located"``: BDF2 substeps
+    from the step's start, as the default scheme's, but a substep longer than
+    ``HYD_EVENT_SUBSTEP_LENGTH`` in which the event lies is halved and solved again, one without
+    it committed, the substeps doubling after it (ratio <= 2). Returns the status."""
+    xp = w.xp
+    hmin = HYD_EVENT_SUBSTEP_LENGTH * (1.0 + 1.0e-9)
+    h = 0.5 * dt
+    rem = dt
+    while rem > 1.0e-9 * dt:
+        if h > rem or rem - h < 1.0e-6 * dt:
+            h = rem
+        a, g, o = bdf_coefficients(x, h)
+        predict(x, xp, o)
+        status, _c, ev, ep, ed, ew = _solve(prm, cfg, xp, drive, w, out, h, a - o, g)
+        w.counts[CNT_HYD_EVENT] += 1.0
+        if status != STATUS_OK:
+            return status
+        if ev and h > hmin:
+            h = 0.5 * h  # the event lies within: look closer
+            continue
+        status = _commit(prm, x, xp, drive, w, out, h, a, g, ep, ed, ew)
+        if status != STATUS_OK:
+            return status
+        rem -= h
+        if not ev:
+            h = min(2.0 * h, 0.5 * dt)
+    return STATUS_OK
+
+
+@njit
 def step(prm, cfg, x, drive, w, out, dt):
     """Advance the state x (NX,) by one physics step dt (s) in place. Returns the status.
 
@@ -504,6 +610,8 @@ def step(prm, cfg, x, drive, w, out, dt):
     if status != STATUS_OK:
         return status
     nh = event_substeps(dt, HYD_EVENT_SUBSTEP_LENGTH)
+    if not changed and not tail and event and nh > 1 and prm.scheme[0] == SCHEME_LOCATED:
+        return _located_hydraulic(prm, cfg, x, drive, w, out, dt)
     if not changed and not tail and event and nh > 1:
         # a relief, make-up valve or void switches within the step: nh BDF2 substeps of at
         # most HYD_EVENT_SUBSTEP_LENGTH (variable step: ratio 1 / nh, then 1); the next full
@@ -529,6 +637,8 @@ def step(prm, cfg, x, drive, w, out, dt):
         if drive[DRIVE_MODE] == DRIVE_HYDRAULIC and winch_substep_count(prm.hyd, dt) > 1:
             return _commit_multirate(prm, x, xp, drive, w, out, dt, alpha, gam, ep, ed, ew)
         return _commit(prm, x, xp, drive, w, out, dt, alpha, gam, ep, ed, ew)
+    if prm.scheme[0] == SCHEME_LOCATED:
+        return _located(prm, cfg, x, drive, w, out, dt, changed)
     ne = event_substeps(dt, EVENT_SUBSTEP_LENGTH)
     hs = dt / ne
     w.counts[CNT_CONTACT_EVENT] += ne

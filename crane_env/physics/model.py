@@ -557,6 +557,11 @@ class IdealDrive:
             object.__setattr__(self, name, vals)
 
 
+#: the integrator's treatments of an event within a step (``CraneModel.event_scheme``), in the
+#: order of their code in ``Params.scheme``
+EVENT_SCHEMES = ("substeps", "located")
+
+
 @dataclass(frozen=True)
 class CraneModel:
     """The whole model: chain, supports, ground per support, gravity, load contact, drive."""
@@ -578,6 +583,13 @@ class CraneModel:
     dt: float = 1.0 / 600.0
     friction: bool = True  # False: every LuGre force is zero (for energy tests)
     hydraulics: Hydraulics = field(default_factory=Hydraulics)
+    # how the integrator resolves an event within a step (EVENT_SCHEMES; integrator.py): a contact
+    # landing or lifting, a relief valve or a cavitation void switching. "substeps" (the default)
+    # splits a contact event's step and its tail into backward-Euler substeps of 1/9600 s and a
+    # hydraulic event's step into BDF2 substeps of 1/2400 s; "located" (an option) halves the step
+    # only where the event lies, down to those lengths, and resolves a contact transient in growing
+    # BDF2 substeps of at most 1/2400 s: an event's cost then does not grow with the step
+    event_scheme: str = "substeps"
 
     def __post_init__(self):
         from crane_env.physics.hydraulic_model import Hydraulics
@@ -596,6 +608,8 @@ class CraneModel:
             _instance("CraneModel", name, getattr(self, name), cls)
         if not isinstance(self.friction, (bool, np.bool_)):
             raise ValueError(f"CraneModel.friction must be True or False, got {self.friction!r}")
+        if not isinstance(self.event_scheme, str) or self.event_scheme not in EVENT_SCHEMES:
+            raise ValueError(f"CraneModel.event_scheme must be one of {EVENT_SCHEMES}, got {self.event_scheme!r}")
         _set(self, "friction", bool(self.friction))
         if len(self.supports) != N_SUPPORTS:
             raise ValueError(f"CraneModel.supports must hold {N_SUPPORTS} supports, got {len(self.supports)}")
@@ -781,6 +795,39 @@ WHEEL_CLEARANCE = 0.03
 WHEEL_HALF_TRACK = 1.4
 
 
+#: s, the physics step of :func:`fast_scheme`
+FAST_DT = 1.0 / 300.0
+#: s, the winch's multirate substep of :func:`fast_scheme` (``Hydraulics.winch_substep``)
+FAST_WINCH_SUBSTEP = 1.0 / 600.0
+#: the pressure coupling's weight of :func:`fast_scheme` (``Hydraulics.pressure_theta``)
+FAST_PRESSURE_THETA = 0.8
+
+
+def fast_scheme(model: CraneModel | None = None) -> CraneModel:
+    """``model`` (default the reference crane) on the fastest numerical scheme that meets every
+    accuracy criterion (issue 17): the physics step ``FAST_DT`` = 1/300 s (30 steps a 0.1 s control
+    period), the winch's oil column in substeps of ``FAST_WINCH_SUBSTEP`` = 1/600 s, the pressure
+    coupling's weight ``FAST_PRESSURE_THETA`` = 0.8, the events located
+    (``event_scheme="located"``). The equations, and so the physics, are the model's: only how
+    they are integrated changes, and the trajectories differ from the default scheme's within the
+    criteria (chamber pressures within 2 % of their peak and actuator positions within 1 mm of a
+    Radau reference in tests/test_hydraulics_accuracy.py, measured 1.53 % and 0.35 mm; tilt and
+    support forces in tests/test_located_events.py). Under random levers an env on it steps
+    about 1.5x as fast (``python benchmarks/bench_moonshot.py --no-accuracy --routes
+    paper,mr600+theta+loc --dts 1/600,1/300``: 1.49, 1.42-1.61, on 2026-12-25). The default
+    scheme stays the reference for every bundled figure::
+
+        env = gym.make("CraneRecover-v1", model=fast_scheme())
+    """
+    import dataclasses
+
+    model = reference() if model is None else model
+    if not isinstance(model, CraneModel):
+        raise ValueError(f"model must be a CraneModel, got {type(model).__name__}")
+    hyd = dataclasses.replace(model.hydraulics, winch_substep=FAST_WINCH_SUBSTEP, pressure_theta=FAST_PRESSURE_THETA)
+    return model.replace(dt=FAST_DT, event_scheme="located", hydraulics=hyd)
+
+
 def reference() -> CraneModel:
     """The reference crane of ``reference-crane.md`` ([paper] Tables 1-2, [assumed] rest), with
     the wheel clearance ``WHEEL_CLEARANCE`` and half-track ``WHEEL_HALF_TRACK`` (module values,
@@ -860,6 +907,7 @@ class Params(NamedTuple):
     limits: np.ndarray  # (3, 5) end stops of q8, q9, q13: velocity index, lo, hi, k, c
     hull_pos: np.ndarray  # (NHULL, 3) m, each hull contact in its body's frame (state.HULL_FIRST order)
     hull_box: np.ndarray  # (NHG, 6) m, each hull group's bounding box in its body's frame: centre, half sizes
+    scheme: np.ndarray  # (1,) the event scheme: index into EVENT_SCHEMES (0 substeps, 1 located)
 
 
 def _lugre_row(lg: LuGre) -> list[float]:
@@ -945,7 +993,7 @@ def pack(model: CraneModel) -> Params:
     )
     p = Params(
         dh, jtype, mass, com, inertia, sup_pos, kc, lugre, ground, model.gravity.vector(), servo, hyd, limits,
-        hull_pos, hull_box,
+        hull_pos, hull_box, np.array([float(EVENT_SCHEMES.index(model.event_scheme))]),
     )  # fmt: skip
     from crane_env.physics.buffers import flat_params
 
