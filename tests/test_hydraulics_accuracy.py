@@ -331,9 +331,9 @@ def test_located_events_meet_the_criteria_and_cost_fewer_solves(dt, hyd):
     tests/test_located_events.py): the manoeuvre, whose relief valves open and whose wheels and
     outriggers lift and land, meets criteria 1 and 2 at the default step and, with the moonshot's
     options, at 1/300 s, and its events cost fewer solves. Measured: 1.44 % and 0.25 mm at 1/600
-    s (the default scheme 1.47 %, 0.38 mm), 1.27 % and 0.45 mm at 1/300 s (1.37 %, 0.55 mm);
-    hydraulic-event solves 16 against 24 and 41 against 80, contact-event solves 189 against 464
-    and 116 against 832."""
+    s (the default scheme 1.47 %, 0.38 mm), 1.24 % and 0.34 mm at 1/300 s (1.37 %, 0.55 mm);
+    hydraulic-event solves 16 against 24 and 32 against 80, contact-event solves 189 against 464
+    and 119 against 832."""
     e = errors(step_run(dt, hyd, "located"), on_grid(reference_run(), dt))
     _assert_criteria(e, dt, f"located events, {'moonshot options' if hyd else 'default drive'}")
     counts = {}

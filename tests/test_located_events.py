@@ -215,3 +215,36 @@ def test_an_env_on_the_fast_scheme_follows_the_default_and_repeats_itself():
     assert np.array_equal(fast, again)
     tilt = np.abs(fast[:, :2] - default[:, :2]).max() * 0.2  # obs 0-1: roll, pitch over 0.2 rad
     assert 0.0 < tilt < math.radians(0.02), math.degrees(tilt)
+
+
+def test_the_envs_scheme_argument_puts_them_on_the_fast_scheme():
+    """``gym.make(id, scheme="fast")`` is ``model=fast_scheme()`` bit for bit (and over a given
+    model), for the single env and the batched one; a scheme it does not know is refused."""
+    from crane_env.physics import fast_scheme
+
+    acts = np.random.default_rng(4).uniform(-1.0, 1.0, (20, 5)).astype(np.float32)
+
+    def run(env):
+        obs, _ = env.reset(seed=3)
+        rows = [obs]
+        for a in acts:
+            rows.append(env.step(a)[0])
+        env.close()
+        return np.array(rows)
+
+    a = run(gym.make("CraneRecover-v1", scheme="fast"))
+    b = run(gym.make("CraneRecover-v1", model=fast_scheme()))
+    assert np.array_equal(a, b)
+    sloped = reference().replace(gravity=reference().gravity.__class__(slope=0.01))
+    env = gym.make("CraneLift-v1", scheme="fast", model=sloped).unwrapped
+    assert env.frame_skip == 30 and env.sim.model.event_scheme == "located"
+    assert env.base_model.gravity == sloped.gravity
+    env.close()
+    venv = gym.make_vec("CraneRecover-v1", num_envs=2, scheme="fast")
+    obs, _ = venv.reset(seed=3)
+    assert np.array_equal(obs[0], a[0])
+    assert np.array_equal(venv.step(np.stack([acts[0], acts[0]]))[0][0], a[1])
+    venv.close()
+    for bad in ("Fast", "located", None, 1):
+        with pytest.raises(ValueError, match="scheme must be one of"):
+            gym.make("CraneRecover-v1", scheme=bad)

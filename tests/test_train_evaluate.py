@@ -276,3 +276,42 @@ def test_train_benchmark_runs_train_py_three_ways_and_prints_its_ratios():
     assert re.search(r"^subproc, same envs, 8 envs \(timesteps/s\): [0-9.]+$", r.stdout, re.M), r.stdout
     for mode in ("subproc", "subproc, same envs"):
         assert re.search(rf"^train.py speed, batched / {mode}: [0-9.]+$", r.stdout, re.M), r.stdout
+
+
+def test_train_and_evaluate_run_on_the_fast_scheme(tmp_path):
+    """``--env-kwargs scheme:fast`` (the env on ``crane_env.physics.fast_scheme()``): train.py
+    trains on it and records it in the run's config, and evaluate.py, given the run, evaluates on
+    it (the run's env kwargs)."""
+    r = _run(
+        "train.py",
+        "--env",
+        "CraneRecover-v1",
+        "--timesteps",
+        "128",
+        "--n-envs",
+        "1",
+        "--hyperparams",
+        "n_steps:64",
+        "batch_size:32",
+        "n_epochs:1",
+        "--env-kwargs",
+        "scheme:fast",
+        "max_episode_steps:20",
+        "--eval-freq",
+        "0",
+        "--checkpoint-freq",
+        "0",
+        "--out",
+        str(tmp_path),
+        "--no-progress",
+    )
+    assert r.returncode == 0, r.stderr[-3000:]
+    (run,) = glob.glob(str(tmp_path / "CraneRecover-v1" / "ppo_s0_*"))
+    with open(os.path.join(run, "config.yml")) as f:
+        config = f.read()
+    assert "scheme: fast" in config, config
+    ev = str(tmp_path / "ev")
+    e = _run("evaluate.py", "--env", "CraneRecover-v1", "--policies", run, "--episodes", "1", "--out", ev)
+    assert e.returncode == 0, e.stderr[-3000:]
+    with open(tmp_path / "ev" / "CraneRecover-v1" / "results.json") as f:
+        assert json.load(f)["env_kwargs"]["scheme"] == "fast"

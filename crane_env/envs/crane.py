@@ -23,7 +23,7 @@ from crane_env.envs.sampler import PREROLL, ScenarioSampler
 from crane_env.envs.scenario import RewardWeights, Scenario, ScenarioRanges, check_number
 from crane_env.envs.tasks import TASKS, Task
 from crane_env.envs.tasks.base import check_version
-from crane_env.physics import Simulator, reference
+from crane_env.physics import Simulator, fast_scheme, reference
 from crane_env.physics.measures import (
     M_HULL_GROUND_FORCE,
     M_MARGIN,
@@ -37,6 +37,8 @@ from crane_env.physics.model import N_SUPPORTS, SUPPORT_NAMES, CraneModel
 
 #: v1: action[4] must exceed this to release the payload (v0: 0)
 RELEASE_THRESHOLD_V1 = 0.5
+#: the env's numerical schemes (``scheme``): the model's own, or ``fast_scheme`` over it
+SCHEMES = ("default", "fast")
 #: simulator status codes -> info["sim_error"]
 _SIM_ERRORS = {
     1: "non-finite state",
@@ -165,7 +167,11 @@ class CraneEnv(gym.Env):
     web page, :mod:`crane_env.envs.viewer`), ``render_width``, ``render_height`` (pixels),
     ``camera`` (a preset name or a dict of :class:`~crane_env.envs.render.Camera` fields),
     ``version`` (0 or 1: the ids' suffix sets it), ``difficulty`` (v1: "easy", "standard",
-    "hard", named sets of ``ScenarioRanges``; ``ranges`` given as a dict applies over them).
+    "hard", named sets of ``ScenarioRanges``; ``ranges`` given as a dict applies over them),
+    ``scheme`` ("default": the model's own numerical scheme, the reference crane's 1/600 s that
+    every bundled figure uses; "fast": :func:`crane_env.physics.fast_scheme` over the model, 1/300
+    s with the events located, within the same accuracy criteria and about 1.5x the env steps a
+    second under random levers; ``train.py --env-kwargs scheme:fast``).
     Ranges whose draws cannot give an episode are refused at construction (ValueError naming
     the fields to check), and so are ranges whose start poses are usable (hook 1 m above the
     ground, payload over 100 kg, Lift: a reachable target) in under 2 % of a fixed-seed probe's
@@ -220,6 +226,7 @@ class CraneEnv(gym.Env):
         camera=None,
         version: int = 0,
         difficulty: str = "standard",
+        scheme: str = "default",
     ):
         if task not in TASKS:
             raise ValueError(f"task must be one of {tuple(TASKS)}, got {task!r}")
@@ -232,7 +239,12 @@ class CraneEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.task_name = task
         self.task: Task = TASKS[task](self)
+        if not isinstance(scheme, str) or scheme not in SCHEMES:
+            raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+        self.scheme = scheme
         self.base_model = model if model is not None else reference()
+        if scheme == "fast":
+            self.base_model = fast_scheme(self.base_model)
 
         def from_dict(arg: str, d: dict, default):
             """Plain dicts too (YAML / JSON env kwargs): the named fields over ``default``."""

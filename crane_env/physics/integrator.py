@@ -490,6 +490,16 @@ def _commit_multirate(prm, x, xp, drive, w, out, dt, alpha, gam, e_pump, e_diss,
 
 
 @njit
+def _commit_substep(prm, x, xp, drive, w, out, h, alpha, gam, e_pump, e_diss, e_work):
+    """``_commit`` of a located substep of h (s); with the winch's multirate option, the winch's
+    oil column integrated again in its substeps where h is longer than ``Hydraulics.winch_substep``
+    (as in a whole step: a located substep may be half the step)."""
+    if drive[DRIVE_MODE] == DRIVE_HYDRAULIC and winch_substep_count(prm.hyd, h) > 1:
+        return _commit_multirate(prm, x, xp, drive, w, out, h, alpha, gam, e_pump, e_diss, e_work)
+    return _commit(prm, x, xp, drive, w, out, h, alpha, gam, e_pump, e_diss, e_work)
+
+
+@njit
 def _located(prm, cfg, x, drive, w, out, dt, changed):
     """The step of dt (s) with a contact event (``changed``: found by the full step's solve) or
     in an event's tail, under ``CraneModel.event_scheme = "located"``: substeps from the step's
@@ -532,7 +542,7 @@ def _located(prm, cfg, x, drive, w, out, dt, changed):
         if ch and not fresh:
             fresh = True  # the substep with the kink in backward Euler
             continue
-        status = _commit(prm, x, xp, drive, w, out, h, a, g, ep, ed, ew)
+        status = _commit_substep(prm, x, xp, drive, w, out, h, a, g, ep, ed, ew)
         if status != STATUS_OK:
             return status
         rem -= h
@@ -568,7 +578,7 @@ def _located_hydraulic(prm, cfg, x, drive, w, out, dt):
         if ev and h > hmin:
             h = 0.5 * h  # the event lies within: look closer
             continue
-        status = _commit(prm, x, xp, drive, w, out, h, a, g, ep, ed, ew)
+        status = _commit_substep(prm, x, xp, drive, w, out, h, a, g, ep, ed, ew)
         if status != STATUS_OK:
             return status
         rem -= h

@@ -813,9 +813,9 @@ def fast_scheme(model: CraneModel | None = None) -> CraneModel:
     criteria (chamber pressures within 2 % of their peak and actuator positions within 1 mm of a
     Radau reference in tests/test_hydraulics_accuracy.py, measured 1.53 % and 0.35 mm; tilt and
     support forces in tests/test_located_events.py). Under random levers an env on it steps
-    about 1.5x as fast (``python benchmarks/bench_moonshot.py --no-accuracy --routes
-    paper,mr600+theta+loc --dts 1/600,1/300``: 1.49, 1.42-1.61, on 2026-12-25). The default
-    scheme stays the reference for every bundled figure::
+    about 1.5x as fast (``python benchmarks/bench_moonshot.py --routes paper,mr600+theta+loc
+    --dts 1/600,1/300 --repeats 5``: 1.49-1.62 in three runs on 2026-12-25). The default scheme
+    stays the reference for every bundled figure::
 
         env = gym.make("CraneRecover-v1", model=fast_scheme())
     """
