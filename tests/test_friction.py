@@ -274,3 +274,19 @@ def test_standing_on_a_slope_within_the_coulomb_limit_the_base_never_creeps(leve
     creep = np.linalg.norm(sim.contact_points[loaded, :2] - p0, axis=1).max()
     assert creep < 1e-6, f"the supports crept {creep * 1e6:.3f} um in 30 s"
     assert abs(_yaw(sim, yaw0)) < 1e-7
+
+
+def test_a_frictionless_crane_on_a_slope_is_refused_as_sliding():
+    """``CraneModel.friction=False`` (every LuGre force zero) on a 1 deg site slope: nothing holds
+    the slope's horizontal load, so ``reset`` raises ``SlidingSlope`` naming why (it set the
+    bristles to the load over sum(sigma_0 F_n) = 0, an infinite start, and the env refused its
+    ranges as "a start that is not finite"); on level ground the frictionless crane settles."""
+    from crane_env.physics.statics import SlidingSlope
+
+    frictionless = reference().replace(friction=False)
+    sim = Simulator(frictionless.replace(gravity=Gravity(slope=math.radians(1.0))))
+    with pytest.raises(SlidingSlope, match="no friction"):
+        sim.reset(payload=1000.0)
+    level = Simulator(frictionless)
+    level.reset(payload=1000.0)
+    assert level.settled and np.all(np.isfinite(level.measures))
