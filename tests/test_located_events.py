@@ -1,5 +1,5 @@
 """The located event scheme, ``CraneModel.event_scheme = "located"`` (issue 17: an event whose
-cost does not grow with the step; ``integrator._located``, ``integrator._located_hydraulic``).
+cost does not grow with the step; ``integrator._located``).
 
 The default scheme splits a step in which a support lands or lifts, and the steps of the
 2/600 s after it, into backward-Euler substeps of 1/9600 s: 48 solves an event at 1/600 s, 64 at

@@ -46,7 +46,7 @@ event at a cost that does not grow with the step. A contact event (``_located``)
 step is halved, and the half that holds the event halved again, down to ``EVENT_SUBSTEP_LENGTH``,
 the substeps without an event committed as they come (BDF2); the event's substep and the one
 after it are backward Euler, then the substeps double (BDF2) up to ``EVENT_TAIL_SUBSTEP`` (1/2400
-s), the length at which the tail's steps are split. A hydraulic event (``_located_hydraulic``):
+s), the length at which the tail's steps are split. A hydraulic event (the same function):
 the same halving down to ``HYD_EVENT_SUBSTEP_LENGTH``, BDF2 throughout. Under random levers
 (``benchmarks/bench_moonshot.py``'s ``env`` scenario) a control step then takes 10.2 contact-event
 substeps instead of 28.5 at 1/600 s, and at 1/300 s (with the winch substeps and theta 0.8)
@@ -500,29 +500,34 @@ def _commit_substep(prm, x, xp, drive, w, out, h, alpha, gam, e_pump, e_diss, e_
 
 
 @njit
-def _located(prm, cfg, x, drive, w, out, dt, changed):
-    """The step of dt (s) with a contact event (``changed``: found by the full step's solve) or
-    in an event's tail, under ``CraneModel.event_scheme = "located"``: substeps from the step's
-    start, each solved with the active set iterated. A substep longer than
-    ``EVENT_SUBSTEP_LENGTH`` in which the active set changes is halved and solved again, so the
-    event is located to that length at a cost of about log2(dt / EVENT_SUBSTEP_LENGTH) solves
-    instead of resolving the whole step at it; a substep in which it does not change is
-    committed (BDF2 on the history, ratio <= 2 or backward Euler). The substep that holds the
-    event, and the one after it, are backward Euler (the force's kink lies in them: monotone,
-    as the default scheme's substeps); after it the substeps double, BDF2, up to
-    ``EVENT_TAIL_SUBSTEP``, and the steps of the ``EVENT_TAIL_TIME`` after it are split into
-    BDF2 substeps of that length while the contact transient decays; a new event in them is
-    located the same way and restarts the tail. Returns the status."""
+def _located(prm, cfg, x, drive, w, out, dt, changed, contact):
+    """The step of dt (s) with an event under ``CraneModel.event_scheme = "located"``: substeps
+    from the step's start, each solved with the contact active set iterated. A substep longer
+    than the event's length in which the event lies is halved and solved again, so the event is
+    located to that length at a cost of about log2(dt / length) solves instead of resolving the
+    whole step at it; a substep without it is committed (BDF2 on the history, ratio <= 2, or
+    backward Euler), the substeps doubling after it.
+
+    ``contact``: a contact event (the active set changes; ``changed``: found by the full step's
+    solve, else a step of an event's tail), located to ``EVENT_SUBSTEP_LENGTH``. The substep that
+    holds it, and the one after it, are backward Euler (the force's kink lies in them: monotone,
+    as the default scheme's substeps); after it the substeps double up to
+    ``EVENT_TAIL_SUBSTEP``, and the steps of the ``EVENT_TAIL_TIME`` after it are split into BDF2
+    substeps of that length while the contact transient decays; a new event in them is located
+    the same way and restarts the tail. Otherwise a hydraulic event (``hydraulic_event``: a
+    relief, a make-up valve or a void switching), located to ``HYD_EVENT_SUBSTEP_LENGTH``, BDF2
+    throughout as the default scheme's substeps. Returns the status."""
     xp = w.xp
-    hmin = EVENT_SUBSTEP_LENGTH * (1.0 + 1.0e-9)
+    hmin = (EVENT_SUBSTEP_LENGTH if contact else HYD_EVENT_SUBSTEP_LENGTH) * (1.0 + 1.0e-9)
+    count = CNT_CONTACT_EVENT if contact else CNT_HYD_EVENT
     tail_h = dt / event_substeps(dt, EVENT_TAIL_SUBSTEP)
-    if changed:
-        h = 0.5 * dt
-        hmax = 0.5 * dt  # until the event is found
-    else:
+    if contact and not changed:
         h = tail_h
         hmax = tail_h
-    fresh = False  # backward Euler for the next substep (the event's, and the one after it)
+    else:
+        h = 0.5 * dt
+        hmax = 0.5 * dt  # until a contact event is found
+    fresh = False  # backward Euler for the next substep (a contact event's, and the one after it)
     rem = dt
     while rem > 1.0e-9 * dt:
         if h > rem or rem - h < 1.0e-6 * dt:
@@ -532,58 +537,28 @@ def _located(prm, cfg, x, drive, w, out, dt, changed):
         else:
             a, g, o = bdf_coefficients(x, h)
         predict(x, xp, o)
-        status, ch, _e, ep, ed, ew = _solve(prm, cfg, xp, drive, w, out, h, a - o, g)
-        w.counts[CNT_CONTACT_EVENT] += 1.0
+        status, ch, hyd_event, ep, ed, ew = _solve(prm, cfg, xp, drive, w, out, h, a - o, g)
+        w.counts[count] += 1.0
         if status != STATUS_OK:
             return status
-        if ch and h > hmin:
+        event = ch if contact else hyd_event
+        if event and h > hmin:
             h = 0.5 * h  # the event lies within: look closer
             continue
-        if ch and not fresh:
+        if contact and event and not fresh:
             fresh = True  # the substep with the kink in backward Euler
             continue
         status = _commit_substep(prm, x, xp, drive, w, out, h, a, g, ep, ed, ew)
         if status != STATUS_OK:
             return status
         rem -= h
-        if ch:  # the event resolved in this substep: the tail from here, backward Euler first
-            x[IEVT] = EVENT_TAIL_TIME
-            hmax = tail_h
+        if event:
+            if contact:  # resolved in this substep: the tail from here, backward Euler first
+                x[IEVT] = EVENT_TAIL_TIME
+                hmax = tail_h
         else:
             fresh = False
             h = min(2.0 * h, hmax)
-    return STATUS_OK
-
-
-@njit
-def _located_hydraulic(prm, cfg, x, drive, w, out, dt):
-    """The step of dt (s) with a hydraulic event (a relief valve, a make-up valve or a void
-    switching, ``hydraulic_event``) under ``CraneModel.event_scheme = "located"``: BDF2 substeps
-    from the step's start, as the default scheme's, but a substep longer than
-    ``HYD_EVENT_SUBSTEP_LENGTH`` in which the event lies is halved and solved again, one without
-    it committed, the substeps doubling after it (ratio <= 2). Returns the status."""
-    xp = w.xp
-    hmin = HYD_EVENT_SUBSTEP_LENGTH * (1.0 + 1.0e-9)
-    h = 0.5 * dt
-    rem = dt
-    while rem > 1.0e-9 * dt:
-        if h > rem or rem - h < 1.0e-6 * dt:
-            h = rem
-        a, g, o = bdf_coefficients(x, h)
-        predict(x, xp, o)
-        status, _c, ev, ep, ed, ew = _solve(prm, cfg, xp, drive, w, out, h, a - o, g)
-        w.counts[CNT_HYD_EVENT] += 1.0
-        if status != STATUS_OK:
-            return status
-        if ev and h > hmin:
-            h = 0.5 * h  # the event lies within: look closer
-            continue
-        status = _commit_substep(prm, x, xp, drive, w, out, h, a, g, ep, ed, ew)
-        if status != STATUS_OK:
-            return status
-        rem -= h
-        if not ev:
-            h = min(2.0 * h, 0.5 * dt)
     return STATUS_OK
 
 
@@ -621,7 +596,7 @@ def step(prm, cfg, x, drive, w, out, dt):
         return status
     nh = event_substeps(dt, HYD_EVENT_SUBSTEP_LENGTH)
     if not changed and not tail and event and nh > 1 and prm.scheme[0] == SCHEME_LOCATED:
-        return _located_hydraulic(prm, cfg, x, drive, w, out, dt)
+        return _located(prm, cfg, x, drive, w, out, dt, False, False)
     if not changed and not tail and event and nh > 1:
         # a relief, make-up valve or void switches within the step: nh BDF2 substeps of at
         # most HYD_EVENT_SUBSTEP_LENGTH (variable step: ratio 1 / nh, then 1); the next full
@@ -648,7 +623,7 @@ def step(prm, cfg, x, drive, w, out, dt):
             return _commit_multirate(prm, x, xp, drive, w, out, dt, alpha, gam, ep, ed, ew)
         return _commit(prm, x, xp, drive, w, out, dt, alpha, gam, ep, ed, ew)
     if prm.scheme[0] == SCHEME_LOCATED:
-        return _located(prm, cfg, x, drive, w, out, dt, changed)
+        return _located(prm, cfg, x, drive, w, out, dt, changed, True)
     ne = event_substeps(dt, EVENT_SUBSTEP_LENGTH)
     hs = dt / ne
     w.counts[CNT_CONTACT_EVENT] += ne
