@@ -188,6 +188,9 @@ class CraneEnv(gym.Env):
       down to the paper's ice-like 0.08) with the site slope kept to what the pads hold; named
       difficulties; ranges checked at construction (v0 too). v0 stays registered, unchanged, for
       its bundled policies and published figures; Gymnasium warns that v1 is newer.
+    - Both versions, 2026-12-25: the ``scheme`` argument ("fast": the same physics on a faster
+      numerical scheme, :func:`crane_env.physics.fast_scheme`); the default, and every episode
+      on it, bit for bit unchanged.
     - Both versions, 2026-12-24 (fixes where they were broken; every other episode bit for bit
       the same): a simulator failure gave a NaN reward and NaN info, and is now charged as an
       overturn at the tilt limit with finite observation, reward and info; ``release_action=True``
