@@ -144,7 +144,7 @@ def reference_for(hyd, fresh: bool = False) -> dict:
 
 def accuracy(changes: dict, dt: float, fresh: bool = False) -> dict:
     """Errors of the step at dt against the reference of the same drive (the test's criteria);
-    ``changes``: the route's (``ROUTES``), its drive and its contact-event scheme."""
+    ``changes``: the route's (``ROUTES``), its drive and its event scheme."""
     import test_hydraulics_accuracy as A
 
     ref = reference_for(changes["hydraulics"], fresh)

@@ -78,8 +78,8 @@ def manoeuvre_start(
     dt: float | None = None, hydraulics: Hydraulics | None = None, event_scheme: str = "substeps"
 ) -> Simulator:
     """The manoeuvre's start at step dt (default model.dt), on the reference crane or with another
-    drive (``hydraulics``, e.g. ``Hydraulics().with_motor_leakage()``) or contact-event scheme
-    (``CraneModel.event_scheme``)."""
+    drive (``hydraulics``, e.g. ``Hydraulics().with_motor_leakage()``) or event scheme
+    (``CraneModel.event_scheme``, contact and hydraulic events)."""
     model = reference().replace(event_scheme=event_scheme)
     if hydraulics is not None:
         model = model.replace(hydraulics=hydraulics)
@@ -343,7 +343,7 @@ def test_located_events_meet_the_criteria_and_cost_fewer_solves(dt, hyd):
             sim.command_valves(u)
             assert sim.advance(round(dur / sim.dt) * sim.dt) == 0
         counts[scheme] = sim.work.counts[[L.CNT_HYD_EVENT, L.CNT_CONTACT_EVENT]]
-    assert np.all(counts["located"] <= 0.75 * counts["substeps"]), counts
+    assert np.all(counts["substeps"] > 0) and np.all(counts["located"] <= 0.75 * counts["substeps"]), counts
 
 
 def test_the_fast_scheme_meets_the_criteria():

@@ -111,8 +111,8 @@ def test_located_landings_peak_as_the_default_schemes(dt):
 
 def test_an_event_costs_fewer_solves_and_as_many_at_1_300_as_at_1_600_s():
     """The same nine landings (several supports landing and bouncing each): the contact-event
-    solves a landing takes. Measured: located 57.8 at 1/600 s and 54.9 at 1/300 s; the default
-    117.8 and 147.6."""
+    solves a landing takes. Measured: located 57.8 at 1/600 s and 53.8 at 1/300 s; the default
+    120.9 and 142.2."""
     cost = {}
     for dt in (1 / 600, 1 / 300):
         for name, model in (("located", LOCATED), ("substeps", None)):

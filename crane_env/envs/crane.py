@@ -169,8 +169,9 @@ class CraneEnv(gym.Env):
     ``version`` (0 or 1: the ids' suffix sets it), ``difficulty`` (v1: "easy", "standard",
     "hard", named sets of ``ScenarioRanges``; ``ranges`` given as a dict applies over them),
     ``scheme`` ("default": the model's own numerical scheme, the reference crane's 1/600 s that
-    every bundled figure uses; "fast": :func:`crane_env.physics.fast_scheme` over the model, 1/300
-    s with the events located, within the same accuracy criteria and about 1.5x the env steps a
+    every bundled figure uses; "fast": :func:`crane_env.physics.fast_scheme` over the model, which
+    sets its dt, winch substep and pressure theta: 1/300 s with the events located, within the same
+    accuracy criteria and about 1.5x the env steps a
     second under random levers; ``train.py --env-kwargs scheme:fast``).
     Ranges whose draws cannot give an episode are refused at construction (ValueError naming
     the fields to check), and so are ranges whose start poses are usable (hook 1 m above the

@@ -47,10 +47,12 @@ step is halved, and the half that holds the event halved again, down to ``EVENT_
 the substeps without an event committed as they come (BDF2); the event's substep and the one
 after it are backward Euler, then the substeps double (BDF2) up to ``EVENT_TAIL_SUBSTEP`` (1/2400
 s), the length at which the tail's steps are split. A hydraulic event (the same function):
-the same halving down to ``HYD_EVENT_SUBSTEP_LENGTH``, BDF2 throughout. Under random levers
-(``benchmarks/bench_moonshot.py``'s ``env`` scenario) a control step then takes 10.2 contact-event
-substeps instead of 28.5 at 1/600 s, and at 1/300 s (with the winch substeps and theta 0.8)
-11.5 instead of 43.1 and 9.2 hydraulic-event substeps instead of 13.0; the option meets the same
+the same halving down to ``HYD_EVENT_SUBSTEP_LENGTH``, BDF2 throughout; every substep's events
+are located, of either kind. Under random levers (``benchmarks/bench_moonshot.py``'s ``env``
+scenario) a control step then takes about 10 contact-event solves instead of 28.5 substeps at
+1/600 s, and at 1/300 s (with the winch substeps and theta 0.8) about 11 instead of 43.1 and
+about 9 hydraulic-event solves instead of 13.0 substeps (the counters count the located
+scheme's solves, rejected halvings included); the option meets the same
 contact criteria (tests/test_located_events.py) and hydraulic criteria
 (tests/test_hydraulics_accuracy.py). ``model.fast_scheme`` combines it with those options.
 
@@ -500,34 +502,35 @@ def _commit_substep(prm, x, xp, drive, w, out, h, alpha, gam, e_pump, e_diss, e_
 
 
 @njit
-def _located(prm, cfg, x, drive, w, out, dt, changed, contact):
+def _located(prm, cfg, x, drive, w, out, dt, hydraulic, tail):
     """The step of dt (s) with an event under ``CraneModel.event_scheme = "located"``: substeps
-    from the step's start, each solved with the contact active set iterated. A substep longer
-    than the event's length in which the event lies is halved and solved again, so the event is
-    located to that length at a cost of about log2(dt / length) solves instead of resolving the
-    whole step at it; a substep without it is committed (BDF2 on the history, ratio <= 2, or
-    backward Euler), the substeps doubling after it.
+    from the step's start, each solved with the contact active set iterated. A substep in which
+    an event lies and that is longer than the event's length is halved and solved again, so the
+    event is located to that length at a cost of about log2(dt / length) solves instead of
+    resolving the whole step at it; a substep without one is committed (BDF2 on the history,
+    ratio <= 2, or backward Euler), the substeps doubling after it. Every substep's events are
+    located, whichever kind the full step's solve found (``hydraulic``: a hydraulic event, else a
+    contact closing or opening, or a step of a contact event's tail), so one kind is not crossed
+    while the other is located.
 
-    ``contact``: a contact event (the active set changes; ``changed``: found by the full step's
-    solve, else a step of an event's tail), located to ``EVENT_SUBSTEP_LENGTH``. The substep that
-    holds it, and the one after it, are backward Euler (the force's kink lies in them: monotone,
-    as the default scheme's substeps); after it the substeps double up to
-    ``EVENT_TAIL_SUBSTEP``, and the steps of the ``EVENT_TAIL_TIME`` after it are split into BDF2
-    substeps of that length while the contact transient decays; a new event in them is located
-    the same way and restarts the tail. Otherwise a hydraulic event (``hydraulic_event``: a
-    relief, a make-up valve or a void switching), located to ``HYD_EVENT_SUBSTEP_LENGTH``, BDF2
-    throughout as the default scheme's substeps. Returns the status."""
+    A contact event (the active set changes) is located to ``EVENT_SUBSTEP_LENGTH``; the substep
+    that holds it, and the one after it, are backward Euler (the force's kink lies in them:
+    monotone, as the default scheme's substeps); it starts the tail: the substeps double up to
+    ``EVENT_TAIL_SUBSTEP``, the length at which the steps of the ``EVENT_TAIL_TIME`` after it are
+    split (``tail``: this step is one of them) while the contact transient decays. A hydraulic
+    event (``hydraulic_event``: a relief, a make-up valve or a void switching) is located to
+    ``HYD_EVENT_SUBSTEP_LENGTH``, BDF2 as the default scheme's substeps. The solves, rejected
+    halvings included, count as hydraulic-event substeps where the full step found a hydraulic
+    event, else as contact-event substeps (``w.counts``). Returns the status."""
     xp = w.xp
-    hmin = (EVENT_SUBSTEP_LENGTH if contact else HYD_EVENT_SUBSTEP_LENGTH) * (1.0 + 1.0e-9)
-    count = CNT_CONTACT_EVENT if contact else CNT_HYD_EVENT
+    hmin_c = EVENT_SUBSTEP_LENGTH * (1.0 + 1.0e-9)
+    hmin_h = HYD_EVENT_SUBSTEP_LENGTH * (1.0 + 1.0e-9)
+    count = CNT_HYD_EVENT if hydraulic else CNT_CONTACT_EVENT
     tail_h = dt / event_substeps(dt, EVENT_TAIL_SUBSTEP)
-    if contact and not changed:
-        h = tail_h
-        hmax = tail_h
-    else:
-        h = 0.5 * dt
-        hmax = 0.5 * dt  # until a contact event is found
-    fresh = False  # backward Euler for the next substep (a contact event's, and the one after it)
+    hmax = tail_h if tail else 0.5 * dt  # in a tail at most tail_h, else from half the step
+    h = hmax
+    fresh = False  # backward Euler for this substep (a contact event's, and the one after it)
+    located = False  # this substep holds the contact event found by halving
     rem = dt
     while rem > 1.0e-9 * dt:
         if h > rem or rem - h < 1.0e-6 * dt:
@@ -541,22 +544,22 @@ def _located(prm, cfg, x, drive, w, out, dt, changed, contact):
         w.counts[count] += 1.0
         if status != STATUS_OK:
             return status
-        event = ch if contact else hyd_event
-        if event and h > hmin:
-            h = 0.5 * h  # the event lies within: look closer
+        if (ch and h > hmin_c) or (hyd_event and h > hmin_h):
+            h = 0.5 * h  # an event lies within: look closer
             continue
-        if contact and event and not fresh:
+        if ch and not fresh:
             fresh = True  # the substep with the kink in backward Euler
+            located = True
             continue
         status = _commit_substep(prm, x, xp, drive, w, out, h, a, g, ep, ed, ew)
         if status != STATUS_OK:
             return status
         rem -= h
-        if event:
-            if contact:  # resolved in this substep: the tail from here, backward Euler first
-                x[IEVT] = EVENT_TAIL_TIME
-                hmax = tail_h
-        else:
+        if ch or located:  # a contact event resolved in this substep: the tail from here
+            x[IEVT] = EVENT_TAIL_TIME
+            hmax = tail_h
+            located = False
+        elif not hyd_event:
             fresh = False
             h = min(2.0 * h, hmax)
     return STATUS_OK
@@ -575,7 +578,9 @@ def step(prm, cfg, x, drive, w, out, dt):
     the whole step, with the contacts' 2 ms time scale), the step is redone as backward-Euler
     substeps of at most ``EVENT_SUBSTEP_LENGTH``, and so are the steps of the
     ``EVENT_TAIL_TIME`` after it, while the contact transient decays (lengths, so the event is
-    resolved alike at every dt; at the default 1/600 s: 16 substeps, a tail of 2 steps).
+    resolved alike at every dt; at the default 1/600 s: 16 substeps, a tail of 2 steps). Under
+    ``CraneModel.event_scheme = "located"`` the event's step and the tail's steps, and a step with
+    a hydraulic event, go to ``_located`` instead (the events located by halving).
     ``out`` receives the forces at the (last sub)step's predicted state. On a singular iteration
     matrix x is left at its last finite value and on a non-finite result it holds that result
     (``advance`` restores the state its call started from); the status says which.
@@ -596,7 +601,7 @@ def step(prm, cfg, x, drive, w, out, dt):
         return status
     nh = event_substeps(dt, HYD_EVENT_SUBSTEP_LENGTH)
     if not changed and not tail and event and nh > 1 and prm.scheme[0] == SCHEME_LOCATED:
-        return _located(prm, cfg, x, drive, w, out, dt, False, False)
+        return _located(prm, cfg, x, drive, w, out, dt, True, False)
     if not changed and not tail and event and nh > 1:
         # a relief, make-up valve or void switches within the step: nh BDF2 substeps of at
         # most HYD_EVENT_SUBSTEP_LENGTH (variable step: ratio 1 / nh, then 1); the next full
@@ -623,7 +628,7 @@ def step(prm, cfg, x, drive, w, out, dt):
             return _commit_multirate(prm, x, xp, drive, w, out, dt, alpha, gam, ep, ed, ew)
         return _commit(prm, x, xp, drive, w, out, dt, alpha, gam, ep, ed, ew)
     if prm.scheme[0] == SCHEME_LOCATED:
-        return _located(prm, cfg, x, drive, w, out, dt, changed, True)
+        return _located(prm, cfg, x, drive, w, out, dt, False, tail)
     ne = event_substeps(dt, EVENT_SUBSTEP_LENGTH)
     hs = dt / ne
     w.counts[CNT_CONTACT_EVENT] += ne

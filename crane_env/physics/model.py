@@ -805,7 +805,8 @@ FAST_PRESSURE_THETA = 0.8
 
 def fast_scheme(model: CraneModel | None = None) -> CraneModel:
     """``model`` (default the reference crane) on the fastest numerical scheme that meets every
-    accuracy criterion (issue 17): the physics step ``FAST_DT`` = 1/300 s (30 steps a 0.1 s control
+    accuracy criterion on the reference crane (issue 17; measured there, not for every model):
+    whatever ``model`` sets for them, the physics step ``FAST_DT`` = 1/300 s (30 steps a 0.1 s control
     period), the winch's oil column in substeps of ``FAST_WINCH_SUBSTEP`` = 1/600 s, the pressure
     coupling's weight ``FAST_PRESSURE_THETA`` = 0.8, the events located
     (``event_scheme="located"``). The equations, and so the physics, are the model's: only how
@@ -814,7 +815,7 @@ def fast_scheme(model: CraneModel | None = None) -> CraneModel:
     Radau reference in tests/test_hydraulics_accuracy.py, measured 1.53 % and 0.35 mm; tilt and
     support forces in tests/test_located_events.py). Under random levers an env on it steps
     about 1.5x as fast (``python benchmarks/bench_moonshot.py --routes paper,mr600+theta+loc
-    --dts 1/600,1/300 --repeats 5``: 1.49-1.62 in three runs on 2026-12-25). The default scheme
+    --dts 1/600,1/300 --repeats 5``: 1.49-1.62 in four runs on 2026-12-25). The default scheme
     stays the reference for every bundled figure::
 
         env = gym.make("CraneRecover-v1", model=fast_scheme())

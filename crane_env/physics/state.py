@@ -311,7 +311,8 @@ Q_DRIVEN = tuple(QI_OF_V[VJ0 + k] for k in DRIVEN)
 #: names of the counters, in order: physics steps taken; backward-Euler restarts (a step with
 #: no usable BDF2 history: after a reset, a load drop, a hydraulic event); substeps of contact
 #: events (the event step and its tail, each split into substeps of at most the integrator's
-#: EVENT_SUBSTEP_LENGTH); substeps of hydraulic events
+#: EVENT_SUBSTEP_LENGTH; under CraneModel.event_scheme "located" the solves of integrator._located,
+#: rejected halvings included); substeps of hydraulic events (the same)
 EVENT_COUNTS = ("physics steps", "restarts", "contact-event substeps", "hydraulic-event substeps")
 CNT_STEPS = 0
 CNT_RESTARTS = 1

@@ -293,7 +293,7 @@ def settle(sim: Simulator) -> bool:
         stiff = float(np.sum(lg[:N_SUPPORTS, 0, 2] * fn * loaded))
         if not stiff > 0.0:  # no friction at the loaded supports (CraneModel.friction False, sigma_0 0)
             raise SlidingSlope(
-                f"settle: the site slope leaves a horizontal load of {float(np.linalg.norm(Hh)):.4g} N and the loaded "
+                f"settle: a horizontal load of {float(np.linalg.norm(Hh)):.4g} N (a site slope) and the loaded "
                 "supports have no friction to hold it (CraneModel.friction False or sigma_0 0); the crane would slide"
             )
         for i in range(N_SUPPORTS):
