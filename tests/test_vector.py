@@ -422,3 +422,68 @@ def test_an_error_in_one_envs_step_is_raised_only_after_every_thread_has_stopped
             assert started and started == ended, (started, ended)
     finally:
         venv.close()
+
+
+def test_run_jobs_takes_a_heavy_job_only_when_no_other_runs_or_no_light_one_is_left():
+    """Resets (heavy: milliseconds of Python under the GIL) run one at a time while a light job
+    is left to take: the second reset of a step waits for the steps, not beside the first. The
+    results come back in the jobs' order whichever thread ran which."""
+    import threading
+    import time
+
+    venv = CraneVectorEnv("CraneLift-v1", num_envs=2, n_threads=2)
+    try:
+        starts, lock = {}, threading.Lock()
+
+        def job(k, seconds):
+            def run():
+                with lock:
+                    starts[k] = time.perf_counter()
+                time.sleep(seconds)  # releases the GIL, as the physics does
+                return k
+
+            return run
+
+        # a light job, two heavy ones (50 ms each), then six light ones (5 ms each)
+        jobs = [job(0, 0.005), job(1, 0.05), job(2, 0.05)] + [job(k, 0.005) for k in range(3, 9)]
+        assert venv._core.run_jobs(jobs, heavy=frozenset({1, 2})) == list(range(9))
+        # job 2 waited for every light job to be taken (without the rule it starts about 5 ms
+        # in, beside job 1)
+        assert starts[2] >= max(starts[k] for k in range(3, 9))
+        assert starts[2] < starts[1] + 0.05  # then it ran beside job 1 rather than wait idle
+        assert venv._core.run_jobs(jobs) == list(range(9))  # no heavy jobs: the plain order
+    finally:
+        venv.close()
+
+
+def test_steps_are_taken_longest_first_and_come_back_in_env_order():
+    """The steps of a batch run longest first, each env's length its physics time in its last
+    step (``_BatchCore.cost``); the observations still come back in env order, the same as the
+    default order gives."""
+    acts = _actions("CraneLift-v1", 4, 3)
+    order = []
+    venvs = [CraneVectorEnv("CraneLift-v1", num_envs=4, n_threads=1) for _ in range(2)]
+    try:
+        for i, e in enumerate(venvs[0].envs):
+            control = e.sim.control
+
+            def run(*args, _i=i, _control=control):
+                order.append(_i)
+                return _control(*args)
+
+            e.sim.control = run
+        out = []
+        for venv in venvs:
+            venv.reset(seed=3)
+            venv.step(acts[0])
+        order.clear()
+        venvs[0]._core.cost[:] = [1.0, 4.0, 2.0, 3.0]
+        venvs[1]._core.cost[:] = 0.0  # the envs' own order
+        for venv in venvs:
+            out.append(venv.step(acts[1])[0])
+        assert order == [1, 3, 2, 0]
+        np.testing.assert_array_equal(out[0], out[1])
+        assert np.all(venvs[0]._core.cost > 0.0)  # the step measured them again
+    finally:
+        for venv in venvs:
+            venv.close()

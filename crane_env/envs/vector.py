@@ -9,11 +9,14 @@ its row of the batch's buffers (and of the Gymnasium face's batched infos), and 
 one is due (Python). The physics releases the GIL, so one thread's Python (a reset's statics
 above all: 3-17 ms against 0.25-0.7 ms of physics a step) runs beside the other threads'
 physics, with no pickling and no inter-process traffic, and what the calling thread does alone
-between the jobs is a few array allocations. With no more envs than threads (nothing to overlap
-the Python with) the threads run the physics only and the calling thread the rest, which hands
-the GIL over less often. Each sub-env is the same :class:`~crane_env.envs.crane.CraneEnv` as
-``gym.make`` gives, seeded ``seed + i``, and a job touches its own env only, so env ``i`` of a
-batch follows the single env with that seed bit for bit, whichever thread ran it.
+between the jobs is a few array allocations. The steps are taken longest first (each env's
+length guessed from its physics in its last step), so the step's last job ends soon after the
+other threads' last, and the resets one at a time while a step is left to take. With no more
+envs than threads (nothing to overlap the Python with) the threads run the physics only and the
+calling thread the rest, which hands the GIL over less often. Each sub-env is the same
+:class:`~crane_env.envs.crane.CraneEnv` as ``gym.make`` gives, seeded ``seed + i``, and a job
+touches its own env only, so env ``i`` of a batch follows the single env with that seed bit for
+bit, whichever thread ran it.
 
 Two faces over one core:
 
@@ -34,9 +37,9 @@ Every crane id registers :func:`vector_entry_point`, so ``gym.make_vec(id, num_e
 from __future__ import annotations
 
 import functools
-import itertools
 import numbers
 import os
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
@@ -105,6 +108,8 @@ class _BatchCore:
         # the calling thread takes jobs too, the pool's n_threads - 1 the others
         self._pool = ThreadPoolExecutor(self.n_threads - 1) if self.n_threads > 1 else None
         self.elapsed = np.zeros(n, dtype=np.int64)
+        #: each env's physics time in its last step (s), the jobs' order in the next (step_envs)
+        self.cost = np.zeros(n)
         #: a list to record run_jobs' times in (benchmarks/bench_batched_waits.py), or None: per
         #: call with more jobs than threads, a dict of perf_counter times ("submitted",
         #: "returned", and each thread's "<who> start" / "<who> end", who "caller" or "pool j")
@@ -121,12 +126,15 @@ class _BatchCore:
         self.elapsed[i] = 0
         return self.envs[i].reset(seed=seed, options=options)
 
-    def run_jobs(self, jobs: list) -> list:
+    def run_jobs(self, jobs: list, heavy: frozenset = frozenset()) -> list:
         """Run ``jobs`` (callables, one per env) on the threads, each thread taking the next job
         when it is done with its last; their results in order. A job's compiled physics
         releases the GIL, so one thread's Python (an observation, a reset's statics) runs
-        beside the other threads' physics. Every job touches its own env only: the results do
-        not depend on which thread ran which job."""
+        beside the other threads' physics. The jobs whose indices are in ``heavy`` (resets:
+        milliseconds of Python holding the GIL) run one at a time where a light job is left to
+        take instead: two at once would only take turns with the GIL while the other threads'
+        physics waits on both to hand it back. Every job touches its own env only: the results
+        do not depend on which thread ran which job, nor on the order."""
         n = len(jobs)
         results: list = [None] * n
         if self._pool is None or n <= 1:
@@ -144,24 +152,44 @@ class _BatchCore:
             for k, f in enumerate(futures, start=1):
                 results[k] = f.result()
             return results
-        counter = itertools.count()  # next() is atomic under the GIL
         failed: list[BaseException] = []
         traced = self.trace is not None
         marks: dict[str, float] = {}
+        lock = threading.Lock()
+        pending = list(range(n))  # the jobs not taken yet, in order
+        running = [0]  # heavy jobs running now
+
+        def take() -> int:
+            # the next job, or the next light one while a heavy one runs (two resets at once
+            # would only take turns with the GIL, the pool thread's physics waiting on both)
+            with lock:
+                if not pending:
+                    return -1
+                pos = 0
+                if running[0] and heavy:
+                    pos = next((p for p, k in enumerate(pending) if k not in heavy), 0)
+                k = pending.pop(pos)
+                if k in heavy:
+                    running[0] += 1
+                return k
 
         def worker(who: str) -> None:
             if traced:
                 marks[f"{who} start"] = time.perf_counter()
             try:
                 while not failed:
-                    k = next(counter)
-                    if k >= n:
+                    k = take()
+                    if k < 0:
                         return
                     try:
                         results[k] = jobs[k]()
                     except BaseException as exc:  # stop the others, re-raised below
                         failed.append(exc)
                         raise
+                    finally:
+                        if k in heavy:
+                            with lock:
+                                running[0] -= 1
             finally:
                 if traced:
                     marks[f"{who} end"] = time.perf_counter()
@@ -207,6 +235,7 @@ class _BatchCore:
             return [j() for j in extra] + [self._finish(i, pre[k], after) for k, i in enumerate(idx)]
 
         actions = actions.astype(np.float64, copy=False)
+        cost = self.cost
 
         def job(k: int, i: int):
             # the action's clipping and release in the job too (the batch's actions were
@@ -214,18 +243,31 @@ class _BatchCore:
             e = self.envs[i]
             pre = e._apply_action(actions[k])
             if pre[2]:
+                t = time.perf_counter()
                 e.sim.control(e._volts, e.frame_skip)
+                cost[i] = time.perf_counter() - t
             return self._finish(i, pre, after)
 
-        steps = [functools.partial(job, k, i) for k, i in enumerate(idx)]
+        # the steps longest first (the longest-processing-time rule), each env's length guessed
+        # from its physics in its last step (an env rocking on its supports stays costly for a
+        # while): the short ones left for the end, the step's last job ends soon after the
+        # other thread's; the order does not change what any job computes
+        order = sorted(range(len(idx)), key=lambda k: -cost[idx[k]])
+        steps = [functools.partial(job, k, idx[k]) for k in order]
         if not extra or not steps:
-            return self.run_jobs(extra + steps)
-        # a step first, then the resets, then the other steps: the calling thread takes the first
-        # step (its Python short, then its physics without the GIL), so the pool's thread starts
-        # at once on a reset (a reset taken first held the GIL the pool's thread needs to start)
-        out = self.run_jobs(steps[:1] + extra + steps[1:])
+            out = self.run_jobs(extra + steps)
+        else:
+            # a step first, then the resets, then the other steps: the calling thread takes the
+            # first step (its Python short, then its physics without the GIL), so the pool's
+            # thread starts at once on a reset (a reset taken first held the GIL the pool's
+            # thread needs to start)
+            out = self.run_jobs(steps[:1] + extra + steps[1:], heavy=frozenset(range(1, 1 + len(extra))))
+            out = out[1 : 1 + len(extra)] + out[:1] + out[1 + len(extra) :]
         ne = len(extra)
-        return out[1 : 1 + ne] + out[:1] + out[1 + ne :]
+        results = out[:ne] + [None] * len(order)
+        for j, k in enumerate(order):
+            results[ne + k] = out[ne + j]
+        return results
 
     def _finish(self, i: int, pre: tuple, after):
         a, released, _ = pre
