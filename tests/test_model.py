@@ -40,6 +40,8 @@ def test_reference_builds_and_packs_read_only():
         (lambda: Support("s", "a", "skid", (0, 0, 0), k=5.0, c=1.0, pad_area=1.0), "kind"),
         (lambda: reference().replace(dt=0.5), "dt"),
         (lambda: reference().replace(grounds=(Ground(),) * 3), "grounds"),
+        # a name that is no field (a typo) is refused by name, not silently a TypeError
+        (lambda: reference().replace(gravty=Gravity()), "CraneModel has no field gravty"),
         # a crane stands on its supports by its weight: with g = 0 the settle found no support
         (lambda: Gravity(g=0.0), "g"),
         # a bool is no quantity (True passed as 1.0 s, 1.0 m/N)

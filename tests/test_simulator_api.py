@@ -89,6 +89,21 @@ def test_impossible_drives_bodies_and_types_are_refused_naming_the_field():
     assert Ground(failure_time=1).failure_time == 1.0 and type(Ground(compliance=0).compliance) is float
 
 
+def test_numpy_bools_are_no_quantities_either():
+    """np.True_ passed as a duration, a physics step or a pose's number was read as 1.0 (1 s,
+    1 kg) while Python's True was refused: both are refused, naming the argument."""
+    s = Simulator()
+    s.reset(**POSE)
+    for bad, says in (
+        (lambda: s.advance(np.True_), "duration must be a number"),
+        (lambda: setattr(s, "dt", np.True_), "dt must be in"),
+        (lambda: s.reset(**{**POSE, "payload": np.True_}), "payload must be a finite number"),
+        (lambda: s.reset(**POSE, swing=np.False_), "swing must be a finite number"),
+    ):
+        with pytest.raises(ValueError, match=says):
+            bad()
+
+
 def test_control_refuses_what_the_compiled_step_would_misread():
     """A (3,) array was read past its end (a garbage winch voltage at status 0), a (5,) one
     truncated, a list or a 2-D array crashed in numba, a NaN came back as a singular matrix."""

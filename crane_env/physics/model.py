@@ -672,8 +672,12 @@ class CraneModel:
         return min(s.position[2] for s in self.supports if s.kind == kind)
 
     def replace(self, **changes) -> CraneModel:
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed (validated again); a name that is not a field of
+        CraneModel raises ValueError naming it and the fields."""
         kw = {f.name: getattr(self, f.name) for f in fields(self)}
+        unknown = sorted(k for k in changes if k not in kw)
+        if unknown:
+            raise ValueError(f"CraneModel has no field {', '.join(unknown)}; its fields are {', '.join(kw)}")
         kw.update(changes)
         return CraneModel(**kw)
 

@@ -126,7 +126,7 @@ class Simulator:
 
     @dt.setter
     def dt(self, value: float) -> None:
-        if isinstance(value, (str, bytes, bool)) or value is None:
+        if isinstance(value, (str, bytes, bool, np.bool_)) or value is None:
             raise ValueError(f"dt must be in (0, 0.02] s, got {value!r}")
         v = float(value)
         if not (math.isfinite(v) and 0.0 < v <= 0.02):
@@ -246,7 +246,7 @@ class Simulator:
             rope = min(max(5.0, geo.rope_range[0]), geo.rope_range[1])
         vals = dict(swing=swing, elevation=elevation, telescope=telescope, rope=rope, payload=payload, yaw=yaw)
         for k, v in vals.items():
-            if isinstance(v, (str, bytes, bool, np.ndarray)) or v is None or not math.isfinite(float(v)):
+            if isinstance(v, (str, bytes, bool, np.bool_, np.ndarray)) or v is None or not math.isfinite(float(v)):
                 raise ValueError(f"reset: {k} must be a finite number, got {v!r}")
             vals[k] = float(v)
         swing, elevation, telescope, rope, payload, yaw = vals.values()
@@ -427,7 +427,7 @@ class Simulator:
         about 1e-13 of the chamber pressures; a crane rocking on an edge amplifies that like any
         other perturbation. A given sequence of calls (as the envs make) is bit-identical.
         """
-        if isinstance(duration, (str, bytes, bool)) or duration is None:
+        if isinstance(duration, (str, bytes, bool, np.bool_)) or duration is None:
             raise ValueError(f"duration must be a number of seconds, got {duration!r}")
         if not math.isfinite(duration) or duration < 0:
             raise ValueError(f"duration must be finite and >= 0, got {duration!r}")
