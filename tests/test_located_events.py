@@ -151,23 +151,33 @@ def test_located_events_create_no_energy(dt):
 def test_bang_bang_levers_on_the_located_env_stay_finite():
     """CraneRecover-v1 on the located scheme under bang-bang levers (each at -1 or +1, switched
     at random): 600 env steps (60 s) of rocking, lifting and landing without a numerical failure
-    or an energy alarm, every observation finite."""
-    env = gym.make("CraneRecover-v1", model=LOCATED)
-    rng = np.random.default_rng(5)
-    obs, _ = env.reset(seed=5)
-    a = rng.choice([-1.0, 1.0], size=env.action_space.shape)
-    events = 0.0
-    for k in range(600):
-        if rng.random() < 0.2:
-            a = rng.choice([-1.0, 1.0], size=env.action_space.shape)
-        obs, _, term, trunc, info = env.step(a.astype(np.float32))
-        assert np.all(np.isfinite(obs)), k
-        assert not info.get("sim_error"), (k, info.get("sim_error"))
-        events = max(events, float(env.unwrapped.sim.work.counts[L.CNT_CONTACT_EVENT]))
-        if term or trunc:
-            obs, _ = env.reset(seed=100 + k)
-    env.close()
-    assert events > 0
+    or an energy alarm, every observation finite; and at fewer contact-event solves than the
+    default scheme needs under the same levers (measured 7.56 against 19.60 a control step, this
+    test's runs printed: the runs part ways, the rate of landings does not)."""
+
+    def run(model):
+        env = gym.make("CraneRecover-v1", model=model)
+        rng = np.random.default_rng(5)
+        obs, _ = env.reset(seed=5)
+        a = rng.choice([-1.0, 1.0], size=env.action_space.shape)
+        sim = env.unwrapped.sim
+        events, last = 0.0, float(sim.work.counts[L.CNT_CONTACT_EVENT])
+        for k in range(600):
+            if rng.random() < 0.2:
+                a = rng.choice([-1.0, 1.0], size=env.action_space.shape)
+            obs, _, term, trunc, info = env.step(a.astype(np.float32))
+            assert np.all(np.isfinite(obs)), k
+            assert not info.get("sim_error"), (k, info.get("sim_error"))
+            now = float(sim.work.counts[L.CNT_CONTACT_EVENT])
+            events, last = events + now - last, now
+            if term or trunc:
+                obs, _ = env.reset(seed=100 + k)
+                last = float(sim.work.counts[L.CNT_CONTACT_EVENT])
+        env.close()
+        return events / 600
+
+    located, default = run(LOCATED), run(reference())
+    assert 0.0 < located < 0.75 * default, (located, default)
 
 
 # --------------------------------------------------------------------------- the fast scheme
