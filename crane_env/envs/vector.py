@@ -359,10 +359,14 @@ class _InfoRows:
             return
         kind = self.kind
         for (key, value), skey, k, arr in zip(info.items(), self.keys, self.kinds, self._cols, strict=True):
-            vk = kind(value)
-            if key != skey or not (vk is k or vk == k):
+            if key != skey:
                 self._ok = False
                 return
+            if type(value) is not k:  # a scalar of the schema's type is its kind (most entries)
+                vk = kind(value)
+                if not (vk is k or vk == k):
+                    self._ok = False
+                    return
             arr[i] = value
 
     def batch(self) -> dict | None:
