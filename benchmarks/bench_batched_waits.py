@@ -19,11 +19,20 @@ threads, 8 and 32 envs, one run each (``--envs``):
 - ``resets``: per step, and their mean wall time (ms), which they spend mostly in Python
   (the scenario's draw and statics) holding the GIL.
 
+With ``--scheduler`` it compares instead the batched env's job orders, in alternating runs of
+the same work (``--repeats`` rounds, each variant once a round, the order rotated): the jobs in
+env order (``plain``), longest first by each env's physics time in its last step (``lpt``,
+``_BatchCore.cost``), the resets one at a time while a step is left to take (``serial``,
+``run_jobs``' heavy jobs), and both (``lpt+serial``, the batched env's own). It prints, per env
+count and variant, the busy share's median and range and the steps per second's median over
+the runs and against ``plain`` in the same round.
+
 The timestamps come from ``_BatchCore.trace`` (``run_jobs`` records them when it is a list);
 the physics calls are timed by wrapping each sub-env's ``Simulator._run``. Both add about a
 microsecond a call. Figures in us; run from the repository root::
 
     python benchmarks/bench_batched_waits.py [--steps 3000] [--envs 8 32]
+    python benchmarks/bench_batched_waits.py --scheduler [--repeats 8] [--steps 3000]
     python benchmarks/bench_batched_waits.py --quick    # smoke test (figures meaningless)
 """
 
@@ -114,16 +123,78 @@ def waits(num_envs: int, n_steps: int, seed: int = 0) -> dict[str, float]:
     }
 
 
+class _NoCost:
+    """A ``_BatchCore.cost`` that forgets: every env 0 s, so the jobs stay in env order."""
+
+    def __setitem__(self, i, value) -> None:
+        pass
+
+    def __getitem__(self, i) -> float:
+        return 0.0
+
+
+SCHEDULERS = ("plain", "lpt", "serial", "lpt+serial")
+
+
+def scheduled(num_envs: int, n_steps: int, variant: str, seed: int = 0) -> tuple[float, float]:
+    """(busy share, env steps per second) of the batched env on 2 threads with the job order
+    ``variant`` (one of ``SCHEDULERS``), random actions, ``n_steps`` env steps in all."""
+    from crane_env.envs import vector
+
+    acts = _streams(num_envs, max(1, n_steps // num_envs), 5, seed)
+    venv = vector.CraneVectorEnv(ENV_ID, num_envs=num_envs, n_threads=2)
+    core = venv._core
+    if "lpt" not in variant:
+        core.cost = _NoCost()
+    if "serial" not in variant:
+        run_jobs = vector._BatchCore.run_jobs
+        core.run_jobs = lambda jobs, heavy=frozenset(): run_jobs(core, jobs)
+    venv.reset(seed=seed)
+    c0 = _threads_cpu(core)
+    t0 = time.perf_counter()
+    for a in acts:
+        venv.step(a)
+    wall = time.perf_counter() - t0
+    busy = (_threads_cpu(core) - c0) / (2 * wall)
+    venv.close()
+    return busy, acts.shape[0] * acts.shape[1] / wall
+
+
+def compare_schedulers(num_envs: int, n_steps: int, repeats: int) -> None:
+    res: dict[str, list] = {v: [] for v in SCHEDULERS}
+    for r in range(repeats):
+        k = r % len(SCHEDULERS)
+        for v in SCHEDULERS[k:] + SCHEDULERS[:k]:
+            res[v].append(scheduled(num_envs, n_steps, v))
+    for v in SCHEDULERS:
+        b = np.array(res[v])
+        rel = [x[1] / p[1] for x, p in zip(res[v], res["plain"], strict=True)]
+        print(f"{num_envs} envs, {v}, busy share of the threads: {np.median(b[:, 0]):.3f}", flush=True)
+        print(f"{num_envs} envs, {v}, busy share, min-max: {b[:, 0].min():.3f}-{b[:, 0].max():.3f}", flush=True)
+        print(f"{num_envs} envs, {v} (steps/s): {np.median(b[:, 1]):.1f}", flush=True)
+        print(f"{num_envs} envs, {v} / plain, same round: {np.median(rel):.3f}", flush=True)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="60 steps of 4 envs (smoke test; figures meaningless)")
     ap.add_argument("--steps", type=int, default=None, help="env steps in all, per env count (default 3000)")
     ap.add_argument("--envs", type=int, nargs="+", default=None, help="env counts, each more than 2 (default 8 32)")
+    ap.add_argument("--scheduler", action="store_true", help="compare the job orders instead (alternating runs)")
+    ap.add_argument("--repeats", type=int, default=None, help="--scheduler's rounds (default 8)")
     args = ap.parse_args(argv)
     args.steps = (60 if args.quick else 3000) if args.steps is None else args.steps
     args.envs = ([4] if args.quick else [8, 32]) if args.envs is None else args.envs
-    if args.steps < 1 or any(k <= 2 for k in args.envs):
-        ap.error(f"--steps must be >= 1 and every --envs more than 2 (the threads), got {args.steps}, {args.envs}")
+    args.repeats = (1 if args.quick else 8) if args.repeats is None else args.repeats
+    if args.steps < 1 or any(k <= 2 for k in args.envs) or args.repeats < 1:
+        ap.error(
+            "--steps and --repeats must be >= 1 and every --envs more than 2 (the threads), "
+            f"got {args.steps}, {args.repeats}, {args.envs}"
+        )
+    if args.scheduler:
+        for k in args.envs:
+            compare_schedulers(k, args.steps, args.repeats)
+        return 0
     for k in args.envs:
         for name, v in waits(k, args.steps).items():
             digits = 3 if "share" in name or "per step" in name else 1

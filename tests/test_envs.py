@@ -295,8 +295,9 @@ def test_bench_env_runs_and_prints_its_figures():
 @pytest.mark.slow
 def test_throughput_and_scaling_benchmarks_run_and_print_their_figures():
     """bench_throughput (vector envs against one env doing the same work, PPO end to end),
-    bench_batched_waits (where the batched env's threads wait) and bench_scaling (the
-    SubprocVecEnv diagnosis) run in their smoke-test mode and print every figure they name."""
+    bench_batched_waits (where the batched env's threads wait, and its job orders compared) and
+    bench_scaling (the SubprocVecEnv diagnosis) run in their smoke-test mode and print every
+    figure they name."""
     import re
     import subprocess
     import sys
@@ -347,6 +348,11 @@ def test_throughput_and_scaling_benchmarks_run_and_print_their_figures():
         assert re.search(rf"^4 envs, {re.escape(name)}: [0-9.]+$", out, re.M), out
     share = float(re.search(r"^4 envs, busy share of the threads: ([0-9.]+)$", out, re.M).group(1))
     assert 0.0 < share <= 1.0 + 1e-6, out
+    out = run("bench_batched_waits.py", "--scheduler")
+    for v in ("plain", "lpt", "serial", "lpt+serial"):
+        share = float(re.search(rf"^4 envs, {re.escape(v)}, busy share of the threads: ([0-9.]+)$", out, re.M).group(1))
+        assert 0.0 < share <= 1.0 + 1e-6, out
+        assert re.search(rf"^4 envs, {re.escape(v)} / plain, same round: [0-9.]+$", out, re.M), out
     out = run("bench_scaling.py")
     for name in ("two free processes", "SubprocVecEnv, 1 env", "SubprocVecEnv, 2 envs", "batched, 2 envs, 2 threads"):
         assert re.search(rf"^{re.escape(name)} / one env: [0-9.]+$", out, re.M), out

@@ -388,9 +388,10 @@ class CraneVectorEnv(VectorEnv):
     vector envs do (``info[key][i]`` with a ``_key`` mask).
 
     More envs than threads keep the threads busier: each step waits for its last job, a wait
-    that more jobs a step share. On 2 threads, 8 envs kept 0.85-0.87 of the two cores busy and 32
-    envs 0.90-0.91 (CraneRecover-v0, random actions; ``benchmarks/bench_throughput.py``'s and
-    ``benchmarks/bench_batched_waits.py``'s busy shares, 2026-12-24/25); 2 envs 0.69-0.72."""
+    that more jobs a step share. On 2 threads, 8 envs kept 0.87-0.88 of the two cores busy and 32
+    envs 0.93-0.94 (CraneRecover-v0, random actions; ``benchmarks/bench_throughput.py``'s and
+    ``benchmarks/bench_batched_waits.py``'s busy shares, 06:55-07:14 UTC on 2026-12-25); 2 envs
+    0.70."""
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"]}
 
