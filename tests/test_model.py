@@ -175,8 +175,8 @@ def test_wheel_gap_follows_the_support_positions():
     m = reference()
     assert m.wheel_gap == pytest.approx(0.03, abs=1e-12)
     assert m.wheel_gap == pytest.approx(model_module.WHEEL_CLEARANCE, abs=1e-12)
-    with pytest.raises(TypeError):
-        m.replace(wheel_gap=0.1)
+    with pytest.raises(ValueError, match="CraneModel has no field wheel_gap"):
+        m.replace(wheel_gap=0.1)  # a property of the supports, not a field
 
     def front_wheel_gap(model):
         sim = Simulator(model)
