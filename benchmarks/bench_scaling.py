@@ -13,7 +13,8 @@ Run from the repository root::
   (the physics' own scaling: cache, memory and the host's neighbours);
 - ``SubprocVecEnv, 1 env``: SB3's worker over a pipe, one env: the cost of the IPC alone;
 - ``SubprocVecEnv, 2 envs``: what training uses with --vec-env subproc;
-- ``batched, 2 envs, 2 threads``: the batched env (one process, the physics on threads);
+- ``batched, 2 (8, 32) envs, 2 threads``: the batched env (one process, the physics on threads),
+  also against ``two free processes``: the share of the cores' own scaling it reaches;
 - ``synthetic compiled loop, two free processes / one``: the same two-process start with a
   compiled arithmetic loop instead of the env (no memory traffic, no Python): what the two
   cores give a workload that scales perfectly, the ceiling for ``two free processes``.
@@ -116,10 +117,14 @@ def main(argv=None) -> int:
         ("SubprocVecEnv, 1 env", subproc(_streams(1, n, 5, 0))),
         ("SubprocVecEnv, 2 envs", subproc(_streams(2, n // 2, 5, 0))),
         ("batched, 2 envs, 2 threads", batched(_streams(2, n // 2, 5, 0), 2)),
+        ("batched, 8 envs, 2 threads", batched(_streams(8, max(1, n // 8), 5, 0), 2)),
+        ("batched, 32 envs, 2 threads", batched(_streams(32, max(1, n // 32), 5, 0), 2)),
     ]
     for name, v in rows:
         print(f"{name} (steps/s): {v:.1f}")
         print(f"{name} / one env: {v / base:.2f}")
+    for name, v in rows[-3:]:  # the share of what the two cores give this workload
+        print(f"{name} / two free processes: {v / rows[1][1]:.2f}")
     ipc = 1e6 / rows[2][1] - 1e6 / base
     print(f"ipc overhead (us/step): {ipc:.1f}")
     spin = synthetic_scaling(2_000_000 if args.quick else 400_000_000)

@@ -357,6 +357,8 @@ def test_throughput_and_scaling_benchmarks_run_and_print_their_figures():
     for name in ("two free processes", "SubprocVecEnv, 1 env", "SubprocVecEnv, 2 envs", "batched, 2 envs, 2 threads"):
         assert re.search(rf"^{re.escape(name)} / one env: [0-9.]+$", out, re.M), out
     assert re.search(r"^ipc overhead \(us/step\): -?[0-9.]+$", out, re.M), out
+    for k in (2, 8, 32):
+        assert re.search(rf"^batched, {k} envs, 2 threads / two free processes: [0-9.]+$", out, re.M), out
     assert re.search(r"^synthetic compiled loop, two free processes / one: [0-9.]+$", out, re.M), out
 
 
