@@ -54,6 +54,16 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from bench_throughput import ENV_ID, _streams, _threads_cpu  # noqa: E402
 
 
+def _stepped(venv, acts) -> tuple[float, float]:
+    """Step the 2-thread batched ``venv`` through ``acts``: (wall time s, the threads' busy share)."""
+    c0 = _threads_cpu(venv._core)
+    t0 = time.perf_counter()
+    for a in acts:
+        venv.step(a)
+    wall = time.perf_counter() - t0
+    return wall, (_threads_cpu(venv._core) - c0) / (2 * wall)
+
+
 def waits(num_envs: int, n_steps: int, seed: int = 0) -> dict[str, float]:
     """The figures above for ``num_envs`` envs on 2 threads over ``n_steps`` env steps in all."""
     from crane_env.envs.vector import CraneVectorEnv
@@ -93,12 +103,7 @@ def waits(num_envs: int, n_steps: int, seed: int = 0) -> dict[str, float]:
     core.reset_one = timed_reset
     physics.update(wall=0.0, cpu=0.0, calls=0)
     core.trace = []
-    c0 = _threads_cpu(core)
-    t0 = time.perf_counter()
-    for a in acts:
-        venv.step(a)
-    wall = time.perf_counter() - t0
-    busy = (_threads_cpu(core) - c0) / (2 * wall)
+    wall, busy = _stepped(venv, acts)
     trace = core.trace
     venv.close()
     steps = len(acts)
@@ -150,12 +155,7 @@ def scheduled(num_envs: int, n_steps: int, variant: str, seed: int = 0) -> tuple
         run_jobs = vector._BatchCore.run_jobs
         core.run_jobs = lambda jobs, heavy=frozenset(): run_jobs(core, jobs)
     venv.reset(seed=seed)
-    c0 = _threads_cpu(core)
-    t0 = time.perf_counter()
-    for a in acts:
-        venv.step(a)
-    wall = time.perf_counter() - t0
-    busy = (_threads_cpu(core) - c0) / (2 * wall)
+    wall, busy = _stepped(venv, acts)
     venv.close()
     return busy, acts.shape[0] * acts.shape[1] / wall
 
