@@ -184,6 +184,7 @@ def supply_pressure(hyd, Q, a_in, a_e, p_fed, ps0):
         ps = 0.5 * (lo + hi)
     qi = qe = qr = 0.0
     dqi = dqe = dqr = 0.0
+    converged = False  # the flows and slopes below are then those at ps already
     for _ in range(60):
         qe, dqe = orifice(k, a_e, ps - pe)
         if ps > p_fed:
@@ -198,6 +199,7 @@ def supply_pressure(hyd, Q, a_in, a_e, p_fed, ps0):
             lo = ps
         d = dqe + dqi + dqr
         if abs(r) <= 1e-13 + 1e-10 * Q:
+            converged = True
             break
         nxt = ps - r / d if d > 0.0 else 0.5 * (lo + hi)
         if not (lo < nxt < hi):
@@ -206,12 +208,13 @@ def supply_pressure(hyd, Q, a_in, a_e, p_fed, ps0):
             ps = nxt
             break
         ps = nxt
-    qe, dqe = orifice(k, a_e, ps - pe)
-    if ps > p_fed:
-        qi, dqi = orifice(k, a_in, ps - p_fed)
-    else:
-        qi, dqi = 0.0, 0.0
-    qr, dqr = relief(hyd, ps, prel)
+    if not converged:  # ps moved after the last evaluation
+        qe, dqe = orifice(k, a_e, ps - pe)
+        if ps > p_fed:
+            qi, dqi = orifice(k, a_in, ps - p_fed)
+        else:
+            qi, dqi = 0.0, 0.0
+        qr, dqr = relief(hyd, ps, prel)
     d = dqe + dqi + dqr
     dps = dqi / d if d > 0.0 else 0.0
     return ps, qi, qe, qr, dps, dqi
