@@ -65,6 +65,7 @@ WORK_SHAPES = (
     ("counts", (NCOUNT,)),
     ("energy", (4,)),
     ("xs", (NX,)),
+    ("dqh", (NVE,)),
 )
 assert tuple(n for n, _ in PARAM_SHAPES) == Params._fields
 assert tuple(n for n, _ in WORK_SHAPES) == Work._fields

@@ -80,6 +80,8 @@ class Work(NamedTuple):
     # its sum of magnitudes, J; the energy created beyond it, J; the tolerance, J
     xs: np.ndarray  # (NX,) the state at the start of the control call (integrator.advance restores it
     # after a non-finite step)
+    dqh: np.ndarray  # (14,) the stiffness term's position increment h v + alpha dq_prev of a solve
+    # pass (integrator._solve), velocity coordinates
 
 
 def make_work() -> Work:
@@ -112,6 +114,7 @@ def make_work() -> Work:
         np.zeros(NCOUNT),
         np.zeros(4),
         np.zeros(NX),
+        np.zeros(NVE),
     )
 
 

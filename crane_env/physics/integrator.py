@@ -407,17 +407,21 @@ def _solve(prm, cfg, x, drive, w, out, dt, alpha, gam):
             ep, ed, ew = hydraulic_forces(prm.hyd, x, drive, w, out, dt, h, alpha)
         # 4. dynamics, linearly implicit BDF2 (h = gam dt; alpha = 0, h = dt: backward Euler):
         # (M + h D + h^2 K) dv = h (f - b - K (alpha dq_prev + h v)) + alpha M dv_prev
+        dqh = w.dqh  # h v + alpha dq_prev, the same for every row
+        for j in range(NVE):
+            if j < 3:
+                dq = d0 if j == 0 else d1 if j == 1 else d2
+            else:
+                dq = alpha * x[IHQ + j]
+            dqh[j] = h * vel[j] + dq
+        hh = h * h
         for i in range(NVE):
             s = w.Qc[i] - w.b[i]
             m = 0.0
             for j in range(NVE):
-                if j < 3:
-                    dq = d0 if j == 0 else d1 if j == 1 else d2
-                else:
-                    dq = alpha * x[IHQ + j]
-                s -= w.K[i, j] * (h * vel[j] + dq)
+                s -= w.K[i, j] * dqh[j]
                 m += w.M[i, j] * x[IHV + j]
-                w.A[i, j] = w.M[i, j] + h * w.D[i, j] + h * h * w.K[i, j]
+                w.A[i, j] = w.M[i, j] + h * w.D[i, j] + hh * w.K[i, j]
             w.rhs[i] = h * s + alpha * m
         if hydraulic:  # the pressures' implicit increments, eliminated into the velocity system
             hydraulic_implicit(prm.hyd, w, h)
