@@ -15,6 +15,7 @@ import yaml
 
 import crane_env  # noqa: F401
 from agents import make_policy
+from agents import evaluation
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -278,10 +279,11 @@ def test_train_benchmark_runs_train_py_three_ways_and_prints_its_ratios():
         assert re.search(rf"^train.py speed, batched / {mode}: [0-9.]+$", r.stdout, re.M), r.stdout
 
 
-def test_train_and_evaluate_run_on_the_fast_scheme(tmp_path):
+def test_train_and_evaluate_run_on_the_fast_scheme(tmp_path, monkeypatch):
     """``--env-kwargs scheme:fast`` (the env on ``crane_env.physics.fast_scheme()``): train.py
     trains on it and records it in the run's config, and evaluate.py, given the run, evaluates on
-    it (the run's env kwargs)."""
+    it (the run's env kwargs): every env it makes steps 30 physics steps of 1/300 s a control
+    step with the events located, as ``fast_scheme()`` asks."""
     r = _run(
         "train.py",
         "--env",
@@ -310,8 +312,22 @@ def test_train_and_evaluate_run_on_the_fast_scheme(tmp_path):
     with open(os.path.join(run, "config.yml")) as f:
         config = f.read()
     assert "scheme: fast" in config, config
-    ev = str(tmp_path / "ev")
-    e = _run("evaluate.py", "--env", "CraneRecover-v1", "--policies", run, "--episodes", "1", "--out", ev)
-    assert e.returncode == 0, e.stderr[-3000:]
-    with open(tmp_path / "ev" / "CraneRecover-v1" / "results.json") as f:
+    # evaluate.py's main, in this process (one worker) so the evaluated env can be looked at
+    made = []
+    make = gym.make
+
+    def spy(*args, **kwargs):
+        env = make(*args, **kwargs)
+        made.append(env.unwrapped)
+        return env
+
+    monkeypatch.setattr(gym, "make", spy)
+    ev = tmp_path / "ev"
+    argv = ["--env", "CraneRecover-v1", "--policies", run, "--episodes", "1", "--workers", "1", "--out", str(ev)]
+    assert evaluation.main(argv) == 0
+    with open(ev / "CraneRecover-v1" / "results.json") as f:
         assert json.load(f)["env_kwargs"]["scheme"] == "fast"
+    assert made, "evaluate.py made no env"
+    for env in made:  # 30 steps of 1/300 s a control step, the events located (fast_scheme())
+        assert env.frame_skip == 30 and env.sim.dt == 1 / 300, (env.frame_skip, env.sim.dt)
+        assert env.sim.model.event_scheme == "located", env.sim.model.event_scheme
