@@ -273,6 +273,12 @@ def test_the_batched_vector_env_renders_its_sub_envs():
     frames = bat.render()
     assert isinstance(frames, tuple) and len(frames) == 2
     assert all(f.dtype == np.uint8 and f.shape == (480, 640, 3) for f in frames)
+    for i, f in enumerate(frames):  # env i's own frame: the single env on seed i renders the same
+        single = gym.make("CraneLift-v1", render_mode="rgb_array")
+        single.reset(seed=i)
+        assert np.array_equal(f, single.render()), i
+        single.close()
+    assert not np.array_equal(frames[0], frames[1])  # two scenarios, two pictures
     bat.close()
     plain = CraneVectorEnv("CraneLift-v1", num_envs=2, n_threads=1)
     assert plain.render_mode is None and plain.render() is None
@@ -288,3 +294,75 @@ def test_check_starts_finds_a_start_the_slope_unsettles_and_it_settles_level(ben
     assert mod.replay("CraneRecover-v1", "standard", 38) == (True, True)
     assert mod.main(["--ids", "CraneRecover-v1", "--difficulties", "easy", "--episodes", "2"]) == 0
     assert "CraneRecover-v1 easy: 0 of 2 starts unsettled (seeds 0-1)" in capsys.readouterr().out
+
+
+# ----------------------------------------------------------------- found by an adversarial review
+def test_a_lift_target_must_be_given_finite_and_near_the_crane():
+    """A huge target made the distance inf and the progress inf - inf: a NaN reward at v0, a
+    free +1 a step at v1; a replayed dict without a target stood at the world origin."""
+    for eid in ("CraneLift-v0", "CraneLift-v1"):
+        env = gym.make(eid)
+        env.reset(seed=3)
+        sc = env.unwrapped.scenario.to_dict()
+        for target in ((1e200, 0.0, 0.0), (0.0, -2e4, 0.0), (0.0, 0.0, np.nan), (1.0, 2.0)):
+            with pytest.raises(ValueError, match=r"LiftScenario\.target"):
+                env.reset(options={"scenario": {**sc, "target": target}})
+        with pytest.raises(ValueError, match=r"LiftScenario\.target is required"):
+            env.reset(options={"scenario": {k: v for k, v in sc.items() if k != "target"}})
+        for pose in (("a", "b", "c", "d"), (0.0, np.nan, 1.0, 1.0), (0.0, 1.0)):
+            with pytest.raises(ValueError, match=r"LiftScenario\.target_pose"):
+                env.reset(options={"scenario": {**sc, "target_pose": pose}})
+        obs, info = env.reset(options={"scenario": sc})  # the drawn one replays
+        obs, r, *_, info = env.step(np.zeros(4))
+        assert np.isfinite(r) and np.isfinite(info["target_distance"])
+        env.close()
+
+
+def test_swing_ranges_stay_within_the_simulators_angles():
+    """The simulator refuses |swing| > 1e4 rad; a range reaching past it passed construction and
+    failed later resets."""
+    with pytest.raises(ValueError, match=r"ScenarioRanges\.swing"):
+        ScenarioRanges(swing=(9990.0, 10000.5))
+    with pytest.raises(ValueError, match=r"swing \+ ScenarioRanges\.target_swing"):
+        ScenarioRanges(swing=(9990.0, 9999.0), target_swing=(0.0, 2.0))
+    assert ScenarioRanges(swing=(-1e4, 1e4), target_swing=(0.0, 0.0)).swing == (-1e4, 1e4)
+
+
+def test_a_physics_step_that_makes_a_control_step_too_many_steps_is_refused_at_construction():
+    from crane_env.physics import reference
+
+    with pytest.raises(ValueError, match=r"control_period.*CraneModel\.dt"):
+        CraneEnv(model=reference().replace(dt=1e-12))
+    env = CraneEnv(model=reference().replace(dt=1e-4), control_period=0.1)
+    assert env.frame_skip == 1000
+
+
+@pytest.mark.parametrize(
+    ("make", "match"),
+    [
+        (lambda: CraneEnv(control_period=10**400), "control_period"),
+        (lambda: CraneEnv(tilt_limit_deg=10**400), "tilt_limit_deg"),
+        (lambda: RewardWeights(alive=10**400), r"RewardWeights\.alive"),
+        (lambda: ScenarioRanges(max_payload=10**400), r"ScenarioRanges\.max_payload"),
+        (lambda: CraneEnv(task=["lift"]), "task"),
+        (lambda: CraneVectorEnv(["CraneLift-v1"], 2), "env_id"),
+    ],
+)
+def test_huge_ints_and_lists_are_value_errors_naming_the_argument(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()
+
+
+def test_huge_int_levers_and_float_seeds_are_value_errors():
+    env = gym.make("CraneRecover-v1")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="real numbers"):
+        env.step([10**400, 0, 0, 0, 0])
+    vec = CraneVectorEnv("CraneRecover-v1", num_envs=2, n_threads=1)
+    for seed in (1.5, "x", True):
+        with pytest.raises(ValueError, match="seed must be"):
+            vec.reset(seed=seed)
+    vec.reset(seed=0)
+    with pytest.raises(ValueError, match="real numbers"):
+        vec.step(np.array([[10**400, 0, 0, 0, 0], [0, 0, 0, 0, 0]], dtype=object))
+    vec.close()

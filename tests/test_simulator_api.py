@@ -295,3 +295,70 @@ def test_the_ideal_drive_stops_at_the_ends_of_the_joints_ranges():
         sim.command_ideal(rates=(0.0, 0.0, 0.0, 0.0))
         assert sim.advance(1.0) == 0
         assert sim.joints[joint] == pytest.approx(end, abs=tol), (rates, sim.joints)
+
+
+# ----------------------------------------------------------------- found by an adversarial review
+def test_a_refused_command_ideal_leaves_the_drive_as_it_was():
+    """It used to switch the drive to ideal before checking its arguments: the hydraulic drive
+    was gone after a ValueError."""
+    sim = Simulator()
+    sim.reset(drive="hydraulic")
+    before = sim.drive.copy()
+    for kwargs in ({"rates": [math.nan, 0, 0, 0]}, {"rates": [0, 0, 0]}, {"targets": [0.0, 99.0, 12.0, 5.0]}):
+        with pytest.raises(ValueError):
+            sim.command_ideal(**kwargs)
+        assert np.array_equal(sim.drive, before), kwargs
+    sim.command_valves([0, 0, 0, 5])  # still hydraulic
+    sim.command_ideal(rates=[0.1, 0, 0, 0])  # a passing call switches
+    assert sim.drive[L.DRIVE_MODE] == L.DRIVE_IDEAL
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda s: s.reset(swing=[0.5]),
+        lambda s: s.reset(swing=1j),
+        lambda s: s.reset(payload=10**400),
+        lambda s: s.advance([1.0]),
+        lambda s: s.advance(10**400),
+        lambda s: setattr(s, "dt", [0.01]),
+        lambda s: s.command_valves([1j, 0, 0, 0]),
+        lambda s: s.command_valves([True, 0, 0, 0]),
+        lambda s: s.command_ideal(rates=[10**400, 0, 0, 0]),
+    ],
+)
+def test_lists_complex_numbers_bools_and_huge_ints_are_value_errors(call):
+    sim = Simulator()
+    sim.reset(drive="hydraulic")
+    with pytest.raises(ValueError):
+        call(sim)
+
+
+def test_values_past_what_the_packing_or_the_statics_can_take_are_value_errors():
+    ref = reference()
+    for model in (
+        ref.replace(hydraulics=dataclasses.replace(ref.hydraulics, drum_radius=1e-200)),
+        ref.replace(hydraulics=dataclasses.replace(ref.hydraulics, winch=Actuator.motor(1.6e-5, 1e200))),
+        ref.replace(gravity=Gravity(g=1e-300)),
+    ):
+        with pytest.raises(ValueError, match="CraneModel cannot be packed|no static start"):
+            Simulator(model)
+
+
+def test_support_and_ground_helpers_check_their_arguments():
+    ref = reference()
+    with pytest.raises(ValueError, match="which must be one of"):
+        ref.with_friction(0.1, 0.06, which="wheelz")
+    assert ref.with_friction(0.1, 0.06, which="wheels").supports[4].friction.mu_s == 0.1
+    for index in (-1, 8, 1.0, True):
+        with pytest.raises(ValueError, match="index must be a support index"):
+            ref.with_ground(index, Ground(failure_time=1.0))
+    with pytest.raises(ValueError, match="ground must be a Ground"):
+        ref.with_ground(0, None)
+    # vector fields: no bools (True as 1.0 m), no strings, named
+    with pytest.raises(ValueError, match=r"position must have 3 real numbers"):
+        dataclasses.replace(ref.supports[0], position=(True, False, -1.9))
+    with pytest.raises(ValueError, match=r"position must have 3 real numbers"):
+        dataclasses.replace(ref.supports[0], position=("a", 0.0, -1.9))
+    with pytest.raises(ValueError, match="cabin_eye"):
+        BoomCylinderGeometry(cabin_eye=(True, -1.0))

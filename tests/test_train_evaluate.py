@@ -14,8 +14,7 @@ import pytest
 import yaml
 
 import crane_env  # noqa: F401
-from agents import make_policy
-from agents import evaluation
+from agents import evaluation, make_policy
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

@@ -34,6 +34,7 @@ from crane_env.physics.measures import (
     M_YAW,
 )
 from crane_env.physics.model import N_SUPPORTS, SUPPORT_NAMES, CraneModel
+from crane_env.physics.simulator import MAX_STEPS
 
 #: v1: action[4] must exceed this to release the payload (v0: 0)
 RELEASE_THRESHOLD_V1 = 0.5
@@ -232,7 +233,7 @@ class CraneEnv(gym.Env):
         difficulty: str = "standard",
         scheme: str = "default",
     ):
-        if task not in TASKS:
+        if not isinstance(task, str) or task not in TASKS:
             raise ValueError(f"task must be one of {tuple(TASKS)}, got {task!r}")
         check_version(version, difficulty)
         self.version = int(version)
@@ -286,6 +287,11 @@ class CraneEnv(gym.Env):
             raise ValueError(
                 f"control_period must be a positive multiple of the physics step {self.physics_dt} s, "
                 f"at most 60 s, got {control_period!r}"
+            )
+        if max(frames, PREROLL / self.physics_dt) > MAX_STEPS:  # a step or the start motion in one call
+            raise ValueError(
+                f"control_period={control_period!r} s (and the start motion's {PREROLL} s) at the model's "
+                f"CraneModel.dt={self.physics_dt!r} s take over {MAX_STEPS} physics steps a call"
             )
         self.frame_skip = frames
         if not 1.0 <= check_number("tilt_limit_deg", tilt_limit_deg) <= 80.0:
@@ -352,7 +358,7 @@ class CraneEnv(gym.Env):
     @staticmethod
     def default_ranges(task: str, version: int = 0, difficulty: str = "standard") -> ScenarioRanges:
         """The scenario ranges a task draws from by default at a version and difficulty."""
-        if task not in TASKS:
+        if not isinstance(task, str) or task not in TASKS:
             raise ValueError(f"task must be one of {tuple(TASKS)}, got {task!r}")
         return TASKS[task].default_ranges(version, difficulty)
 
@@ -453,7 +459,7 @@ class CraneEnv(gym.Env):
             if a.dtype.kind == "O" and not all(isinstance(x, numbers.Real) for x in a.flat):
                 raise TypeError  # objects: real numbers only (not strings, complex numbers, None)
             a = a.astype(np.float64, copy=False)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):  # OverflowError: an int past the float range
             raise ValueError(f"action must be {self.action_space.shape[0]} real numbers, got {action!r}") from None
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")

@@ -12,6 +12,7 @@ import numpy as np
 
 from crane_env.physics.model import N_SUPPORTS
 from crane_env.physics.model import PAPER_FRICTION as FRICTION_LEVELS  # the paper's levels: (mu_s, mu_c)
+from crane_env.physics.simulator import MAX_ANGLE
 
 
 def check_number(label: str, v) -> float:
@@ -19,7 +20,10 @@ def check_number(label: str, v) -> float:
     ``label`` (a field, ``ScenarioRanges.swing``, or an argument, ``control_period``)."""
     if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
         raise ValueError(f"{label} must be a number, got {v!r}")
-    return float(v)
+    try:
+        return float(v)
+    except OverflowError:  # an int past the float range (10**400)
+        raise ValueError(f"{label} must be a number within the float range, got {v!r}") from None
 
 
 def _pair(owner: str, name: str, v, lo_bound=-math.inf, hi_bound=math.inf) -> tuple[float, float]:
@@ -104,6 +108,8 @@ class ScenarioRanges:
                     "target_radius": (0.0, math.inf),
                     "target_height": (0.0, math.inf),
                     "moving_voltage": (0.0, 10.0),
+                    # the simulator's bound (the float spacing beyond it would freeze a step)
+                    "swing": (-MAX_ANGLE, MAX_ANGLE),
                 }.get(f.name, (-math.inf, math.inf))
                 object.__setattr__(self, f.name, _pair(o, f.name, v, *bounds))
             else:
@@ -111,6 +117,12 @@ class ScenarioRanges:
                 if not math.isfinite(x) or x < 0 or (f.name.endswith("probability") and x > 1):
                     raise ValueError(f"{o}.{f.name} must be finite, >= 0 (and <= 1 for a probability), got {v!r}")
                 object.__setattr__(self, f.name, x)
+        lo, hi = self.swing[0] + self.target_swing[0], self.swing[1] + self.target_swing[1]
+        if not (-MAX_ANGLE <= lo and hi <= MAX_ANGLE):  # a Lift target's swing, swing + target_swing
+            raise ValueError(
+                f"{o}.swing + {o}.target_swing must lie within [{-MAX_ANGLE}, {MAX_ANGLE}] rad, got "
+                f"{self.swing!r} + {self.target_swing!r}"
+            )
 
     def for_model(self, model) -> ScenarioRanges:
         """These ranges, written for the reference crane, carried over to the crane ``model``:
@@ -165,6 +177,11 @@ class ScenarioRanges:
 PAD_MU_C_RATIO = FRICTION_LEVELS["high"][1] / FRICTION_LEVELS["high"][0]
 
 
+#: the farthest a Lift target may lie from the crane's origin along any axis, m (the reference
+#: crane reaches about 40 m; the bound only keeps the distance and its progress finite)
+MAX_TARGET = 1.0e4
+
+
 @dataclass(frozen=True)
 class Scenario:
     """One episode's draws, common to every task. Replay with
@@ -216,17 +233,29 @@ class Scenario:
 class LiftScenario(Scenario):
     """A Lift episode's draws: the common ones and the target."""
 
-    target: tuple[float, float, float] = (0.0, 0.0, 0.0)  # world x, y, z of the hook target, m
+    # world x, y, z of the hook target, m (required: a dataclass field after defaulted ones
+    # needs a default, so None stands for none given)
+    target: tuple[float, float, float] | None = None
     # the pose whose hook position is the target: swing, elevation (rad), telescope, rope (m)
     target_pose: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
     def __post_init__(self):
         super().__post_init__()
         t = self.target
+        if t is None:
+            raise ValueError("LiftScenario.target is required: the world x, y, z of the hook target (m)")
+        bad = ValueError(
+            f"LiftScenario.target must be 3 finite coordinates within +-{MAX_TARGET:g} m of the crane, got {t!r}"
+        )
         if isinstance(t, str) or not hasattr(t, "__len__") or len(t) != 3:
-            raise ValueError(f"LiftScenario.target must be 3 finite coordinates (m), got {t!r}")
-        if not all(math.isfinite(check_number("LiftScenario.target", v)) for v in t):
-            raise ValueError(f"LiftScenario.target must be 3 finite coordinates (m), got {t!r}")
+            raise bad
+        if not all(abs(check_number("LiftScenario.target", v)) <= MAX_TARGET for v in t):
+            raise bad
+        p = self.target_pose
+        if isinstance(p, str) or not hasattr(p, "__len__") or len(p) != 4:
+            raise ValueError(f"LiftScenario.target_pose must hold 4 finite numbers, got {p!r}")
+        if not all(math.isfinite(check_number("LiftScenario.target_pose", v)) for v in p):
+            raise ValueError(f"LiftScenario.target_pose must hold 4 finite numbers, got {p!r}")
 
 
 #: the largest reward weight (and margin threshold): every term of a step then stays far from

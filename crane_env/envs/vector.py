@@ -78,7 +78,10 @@ def _check_actions(actions, n: int, space, rows: list[int] | None = None) -> np.
     if a.shape != (n,) + space.shape:
         raise ValueError(f"actions must have shape {(n,) + space.shape} ({n} rows, one per env), got {a.shape}")
     if a.dtype.kind == "O" and all(isinstance(x, numbers.Real) for x in a.flat):
-        a = a.astype(np.float64)
+        try:
+            a = a.astype(np.float64)
+        except OverflowError:  # an int past the float range
+            raise ValueError(f"actions must be real numbers within the float range, got {actions!r}") from None
     if a.dtype.kind not in "biuf":
         raise ValueError(f"actions must be real numbers, got {actions!r}")
     if not np.isfinite(a if rows is None else a[rows]).all():
@@ -92,7 +95,7 @@ class _BatchCore:
     def __init__(self, env_id: str, num_envs: int, n_threads: int | None, env_kwargs: dict | None):
         if isinstance(env_id, str) and env_id.startswith("crane_env:"):
             env_id = env_id.split(":", 1)[1]
-        if env_id not in ENV_SPECS:
+        if not isinstance(env_id, str) or env_id not in ENV_SPECS:
             raise ValueError(f"env_id must be one of {tuple(ENV_SPECS)}, got {env_id!r}")
         n = _positive_int("num_envs", num_envs)
         task, max_steps, version = ENV_SPECS[env_id]
@@ -289,8 +292,10 @@ class _BatchCore:
 def _seeds(seed, n: int) -> list[int | None]:
     if seed is None:
         return [None] * n
-    if isinstance(seed, int | np.integer):
+    if isinstance(seed, int | np.integer) and not isinstance(seed, bool | np.bool_):
         return [int(seed) + i for i in range(n)]
+    if isinstance(seed, str | bytes | dict) or not hasattr(seed, "__len__"):
+        raise ValueError(f"seed must be None, an int or {n} seeds (ints or None), got {seed!r}")
     seeds = list(seed)
     if len(seeds) != n:
         raise ValueError(f"seed must be an int or {n} seeds, got {len(seeds)}")

@@ -19,10 +19,21 @@ from crane_env.physics.state import DRIVEN, IDRUM, NFUN, VJ0, layout
 NOT_A_QUANTITY = (str, bytes, bool, np.bool_)
 
 
+def as_float(value) -> float | None:
+    """float(value) for a real number, None for what is no quantity: a string, a bool, None, an
+    array or list, a complex number, an int past the float range (10**400)."""
+    if isinstance(value, NOT_A_QUANTITY) or value is None or isinstance(value, (np.ndarray, list, tuple, complex)):
+        return None
+    try:
+        return float(value)
+    except (TypeError, ValueError, OverflowError):
+        return None
+
+
 def _pos(owner: str, name: str, value: float, allow_zero: bool = False) -> float:
-    if isinstance(value, NOT_A_QUANTITY) or value is None:
+    v = as_float(value)
+    if v is None:
         raise ValueError(f"{owner}.{name} must be a finite number, got {value!r}")
-    v = float(value)
     if not math.isfinite(v) or v < 0.0 or (v == 0.0 and not allow_zero):
         raise ValueError(f"{owner}.{name} must be {'>= 0' if allow_zero else '> 0'} and finite, got {value!r}")
     return v
@@ -86,7 +97,7 @@ class Actuator:
             object.__setattr__(self, "stroke", _pos("Actuator", "stroke", self.stroke))
             if self.A2 > self.A1:
                 raise ValueError(f"Actuator.A2 (rod side) must not exceed A1, got {self.A2!r} > {self.A1!r}")
-        elif isinstance(self.stroke, NOT_A_QUANTITY) or self.stroke is None or not float(self.stroke) > 0.0:
+        elif as_float(self.stroke) is None or not as_float(self.stroke) > 0.0:
             # a motor turns without end: inf, or any positive number, which nothing reads
             raise ValueError(f"Actuator.stroke of a motor must be > 0 (inf: unbounded), got {self.stroke!r}")
 
@@ -136,10 +147,11 @@ class BoomCylinderGeometry:
     below: float = 0.35
 
     def __post_init__(self):
-        eye = np.asarray(self.cabin_eye, dtype=float).reshape(-1)
-        if eye.shape != (2,) or not np.all(np.isfinite(eye)):
-            raise ValueError(f"BoomCylinderGeometry.cabin_eye must be 2 finite values (m), got {self.cabin_eye!r}")
-        object.__setattr__(self, "cabin_eye", (float(eye[0]), float(eye[1])))
+        eye = self.cabin_eye
+        vals = [as_float(v) for v in eye] if isinstance(eye, (tuple, list, np.ndarray)) else []
+        if len(vals) != 2 or any(v is None or not math.isfinite(v) for v in vals):
+            raise ValueError(f"BoomCylinderGeometry.cabin_eye must be 2 finite values (m), got {eye!r}")
+        object.__setattr__(self, "cabin_eye", (vals[0], vals[1]))
         object.__setattr__(self, "along", _pos("BoomCylinderGeometry", "along", self.along))
         object.__setattr__(self, "below", _pos("BoomCylinderGeometry", "below", self.below, allow_zero=True))
 

@@ -28,7 +28,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from crane_env.physics.hydraulic_model import NOT_A_QUANTITY, Hydraulics, pack_hydraulics
+from crane_env.physics.hydraulic_model import Hydraulics, as_float, pack_hydraulics
 from crane_env.physics.state import (
     HULL_BODY,
     HULL_FIRST,
@@ -93,9 +93,9 @@ FRICTION_LEVELS = {"high": (0.9, 0.7), "medium": (0.1, 0.06), "low": (0.08, 0.03
 
 # --------------------------------------------------------------------------- validation helpers
 def _finite(owner: str, name: str, value: float) -> float:
-    if isinstance(value, NOT_A_QUANTITY) or value is None:
+    v = as_float(value)
+    if v is None:
         raise ValueError(f"{owner}.{name} must be a finite number, got {value!r}")
-    v = float(value)
     if not math.isfinite(v):
         raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
     return v
@@ -137,7 +137,13 @@ def _instance(owner: str, name: str, value, cls):
 
 
 def _vector(owner: str, name: str, value, n: int = 3) -> tuple[float, ...]:
-    arr = np.asarray(value, dtype=float).reshape(-1)
+    try:
+        entries = [as_float(x) for x in np.asarray(value, dtype=object).reshape(-1)]
+    except ValueError:  # ragged
+        entries = [None]
+    if isinstance(value, (str, bytes)) or any(x is None for x in entries):  # no bools (True as 1.0 m), no strings
+        raise ValueError(f"{owner}.{name} must have {n} real numbers, got {value!r}")
+    arr = np.array(entries, dtype=float)
     if arr.shape != (n,):
         raise ValueError(f"{owner}.{name} must have {n} entries, got {value!r}")
     if not np.all(np.isfinite(arr)):
@@ -387,9 +393,9 @@ class Ground:
         _set(self, "creep_time", _positive("Ground", "creep_time", self.creep_time))
         for name in ("failure_time", "bearing_capacity"):  # numbers that may be inf
             v = getattr(self, name)
-            if isinstance(v, NOT_A_QUANTITY) or v is None:
+            if as_float(v) is None:
                 raise ValueError(f"Ground.{name} must be a number, got {v!r}")
-            _set(self, name, float(v))
+            _set(self, name, as_float(v))
         if math.isnan(self.failure_time) or self.failure_time < 0.0:
             raise ValueError(f"Ground.failure_time must be >= 0 or inf, got {self.failure_time!r}")
         _set(self, "failure_depth", _positive("Ground", "failure_depth", self.failure_depth, allow_zero=True))
@@ -682,12 +688,23 @@ class CraneModel:
         return CraneModel(**kw)
 
     def with_ground(self, index: int, ground: Ground) -> CraneModel:
+        """Same model with ``ground`` under support ``index`` (0..7, ``SUPPORT_NAMES``' order)."""
+        if isinstance(index, (bool, np.bool_)) or not isinstance(index, (int, np.integer)) or not 0 <= index < 8:
+            raise ValueError(
+                f"with_ground: index must be a support index 0..7 ({', '.join(SUPPORT_NAMES)}), got {index!r}"
+            )
+        if not isinstance(ground, Ground):
+            raise ValueError(f"with_ground: ground must be a Ground, got {type(ground).__name__}")
         grounds = list(self.grounds)
         grounds[index] = ground
         return self.replace(grounds=tuple(grounds))
 
     def with_friction(self, mu_s: float, mu_c: float, which: str = "all") -> CraneModel:
-        """Same model with (mu_s, mu_c) on the wheels, the outriggers or all supports."""
+        """Same model with (mu_s, mu_c) on the wheels, the outriggers or all supports (``which``:
+        "all", "wheel(s)" or "outrigger(s)")."""
+        allowed = ("all", "wheel", "wheels", "outrigger", "outriggers")
+        if not isinstance(which, str) or which not in allowed:
+            raise ValueError(f"with_friction: which must be one of {allowed}, got {which!r}")
         sups = []
         for s in self.supports:
             if which == "all" or which == s.kind or which == s.kind + "s":
@@ -1006,7 +1023,16 @@ def pack(model: CraneModel) -> Params:
 
 
 def pack_flat(model: CraneModel) -> tuple[np.ndarray, Params]:
-    """The flat parameter buffer of ``model`` and its Params of views (buffers.py)."""
+    """The flat parameter buffer of ``model`` and its Params of views (buffers.py). ValueError
+    where a value, valid alone, takes a derived number past the float range (a drum radius of
+    1e-200 m squared, a gear of 1e200 squared)."""
     from crane_env.physics.buffers import flat_params
 
-    return flat_params(pack(model))
+    try:
+        packed = pack(model)
+    except ArithmeticError as e:  # ZeroDivisionError, OverflowError
+        raise ValueError(
+            f"CraneModel cannot be packed for the physics ({type(e).__name__}: {e}): a value past what "
+            "its derived numbers can take"
+        ) from e
+    return flat_params(packed)

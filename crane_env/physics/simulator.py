@@ -23,6 +23,7 @@ from crane_env.physics.buffers import _P_SLICES, PARAM_SHAPES, flat_work
 from crane_env.physics.contacts import contact_positions
 from crane_env.physics.control import control_step, refresh
 from crane_env.physics.dynamics import kinematics, make_work, rope_chart, rope_quaternion
+from crane_env.physics.hydraulic_model import as_float
 from crane_env.physics.integrator import integrate_q, mechanical_energy
 from crane_env.physics.measures import (
     M_ROLL,
@@ -61,6 +62,24 @@ class Stability:
     force_angle: float  # N rad, Papadopoulos-Rey measure (negative = tipping)
     center_of_pressure: tuple[float, float]  # m, world x, y
     polygon: tuple[int, ...]  # support indices of the polygon of loaded supports, ccw
+
+
+def _floats(values) -> np.ndarray | None:
+    """``values`` as a float64 array, or None where they are no real numbers (strings, bools,
+    complex numbers, ints past the float range)."""
+    if isinstance(values, (list, tuple)) and any(isinstance(x, (bool, np.bool_)) for x in values):
+        return None  # numpy would take [True, 0, 0, 0] as ints
+    try:
+        a = np.asarray(values)
+        if a.dtype.kind not in "iuf" and not (
+            a.dtype.kind == "O" and all(isinstance(x, (int, float, np.integer, np.floating)) for x in a.flat)
+        ):
+            return None
+        if a.dtype.kind == "O" and any(isinstance(x, (bool, np.bool_)) for x in a.flat):
+            return None
+        return a.astype(np.float64)
+    except (TypeError, ValueError, OverflowError):
+        return None
 
 
 def _check_x(x: np.ndarray, what: str) -> None:
@@ -118,6 +137,10 @@ class Simulator:
             self.reset()
         except statics.SlidingSlope:  # no equilibrium the friction can hold (a steep site): start unsettled
             self.reset(settle=False)
+        except (RuntimeError, np.linalg.LinAlgError) as e:  # g of 1e-300 or 1e300, supports as stiff or soft
+            raise ValueError(
+                f"model has no static start in the default pose (a value past what the statics can take): {e}"
+            ) from e
 
     @property
     def dt(self) -> float:
@@ -126,9 +149,9 @@ class Simulator:
 
     @dt.setter
     def dt(self, value: float) -> None:
-        if isinstance(value, (str, bytes, bool, np.bool_)) or value is None:
+        v = as_float(value)
+        if v is None:
             raise ValueError(f"dt must be in (0, 0.02] s, got {value!r}")
-        v = float(value)
         if not (math.isfinite(v) and 0.0 < v <= 0.02):
             raise ValueError(f"dt must be in (0, 0.02] s, got {value!r}")
         self._dt = v
@@ -246,9 +269,10 @@ class Simulator:
             rope = min(max(5.0, geo.rope_range[0]), geo.rope_range[1])
         vals = dict(swing=swing, elevation=elevation, telescope=telescope, rope=rope, payload=payload, yaw=yaw)
         for k, v in vals.items():
-            if isinstance(v, (str, bytes, bool, np.bool_, np.ndarray)) or v is None or not math.isfinite(float(v)):
+            f = as_float(v)
+            if f is None or not math.isfinite(f):
                 raise ValueError(f"reset: {k} must be a finite number, got {v!r}")
-            vals[k] = float(v)
+            vals[k] = f
         swing, elevation, telescope, rope, payload, yaw = vals.values()
         for k in ("swing", "yaw"):
             if abs(vals[k]) > MAX_ANGLE:  # the float spacing there would freeze a step's increment
@@ -352,8 +376,8 @@ class Simulator:
         Positive: swing counter-clockwise seen from above, boom up, telescope out, rope in.
         Values beyond +-10 V are saturated at +-10 V (full stroke); NaN or inf raise ValueError.
         """
-        u = np.asarray(voltages, dtype=float)
-        if u.shape != (4,) or not np.all(np.isfinite(u)):
+        u = _floats(voltages)
+        if u is None or u.shape != (4,) or not np.all(np.isfinite(u)):
             raise ValueError(f"voltages must be 4 finite values (V), got {voltages!r}")
         if self.drive[L.DRIVE_MODE] != L.DRIVE_HYDRAULIC:
             raise ValueError("command_valves needs the hydraulic drive: reset(..., drive='hydraulic')")
@@ -375,28 +399,33 @@ class Simulator:
         """
         d = self.drive
         t = self.x[L.T]
-        if d[L.DRIVE_MODE] != L.DRIVE_IDEAL:
-            d[L.DRIVE_MODE] = L.DRIVE_IDEAL
-            d[L.DRIVE_TAUFF] = 0.0
-            d[L.DRIVE_QREF] = self.x[list(L.Q_DRIVEN)]
-            d[L.DRIVE_QDREF] = 0.0
-            d[L.DRIVE_T0] = t
+        # a switch to the ideal drive starts from the pose held now, at rest, without the
+        # feed-forward; written below, once the arguments have passed (a refused call changes
+        # nothing)
+        switch = d[L.DRIVE_MODE] != L.DRIVE_IDEAL
+        if switch:
+            qref0, qdref0, t0 = self.x[list(L.Q_DRIVEN)], np.zeros(4), t
+        else:
+            qref0, qdref0, t0 = d[L.DRIVE_QREF], d[L.DRIVE_QDREF], d[L.DRIVE_T0]
         lims = self.params.limits  # rows q8, q9, q13: (velocity index, low, high, k, c)
         # the references where the servo holds them now (stopped at the range's ends)
-        qref = d[L.DRIVE_QREF] + d[L.DRIVE_QDREF] * (t - d[L.DRIVE_T0])
+        qref = qref0 + qdref0 * (t - t0)
         qref[1:] = np.minimum(np.maximum(qref[1:], lims[:, 1]), lims[:, 2])
         if targets is not None:
-            tg = np.asarray(targets, dtype=float)
-            if tg.shape != (4,) or not np.all(np.isfinite(tg)):
+            tg = _floats(targets)
+            if tg is None or tg.shape != (4,) or not np.all(np.isfinite(tg)):
                 raise ValueError(f"targets must be 4 finite values, got {targets!r}")
             for m, name in ((1, "q8 (pi/2 + elevation), rad"), (2, "q9 (telescope), m"), (3, "q13 (rope), m")):
                 lo, hi = lims[m - 1, 1], lims[m - 1, 2]
                 if not lo <= tg[m] <= hi:
                     raise ValueError(f"targets[{m}], {name}, must lie in the joint's range [{lo}, {hi}], got {tg[m]!r}")
             qref = tg
-        rt = np.zeros(4) if rates is None else np.asarray(rates, dtype=float)
-        if rt.shape != (4,) or not np.all(np.isfinite(rt)):
+        rt = np.zeros(4) if rates is None else _floats(rates)
+        if rt is None or rt.shape != (4,) or not np.all(np.isfinite(rt)):
             raise ValueError(f"rates must be 4 finite values, got {rates!r}")
+        if switch:
+            d[L.DRIVE_MODE] = L.DRIVE_IDEAL
+            d[L.DRIVE_TAUFF] = 0.0
         d[L.DRIVE_T0] = t
         d[L.DRIVE_QREF] = qref
         d[L.DRIVE_QDREF] = rt
@@ -427,11 +456,12 @@ class Simulator:
         about 1e-13 of the chamber pressures; a crane rocking on an edge amplifies that like any
         other perturbation. A given sequence of calls (as the envs make) is bit-identical.
         """
-        if isinstance(duration, (str, bytes, bool, np.bool_)) or duration is None:
+        d = as_float(duration)
+        if d is None:
             raise ValueError(f"duration must be a number of seconds, got {duration!r}")
-        if not math.isfinite(duration) or duration < 0:
+        if not math.isfinite(d) or d < 0:
             raise ValueError(f"duration must be finite and >= 0, got {duration!r}")
-        n = duration / self.dt
+        n = d / self.dt
         if n > MAX_STEPS:
             most = MAX_STEPS * self.dt
             raise ValueError(f"duration must be at most {most:.6g} s a call ({MAX_STEPS} steps), got {duration!r}")
