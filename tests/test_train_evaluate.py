@@ -120,6 +120,14 @@ def test_a_resumed_run_trains_with_the_command_lines_hyperparameters(trained, tm
     assert (model.n_steps, model.batch_size, model.gamma, model.learning_rate) == (32, 16, 0.9, 0.0005)
     cfg = yaml.safe_load(open(os.path.join(run, "config.yml")))["CraneRecover-v0"]
     assert (cfg["n_steps"], cfg["gamma"], cfg["learning_rate"]) == (32, 0.9, 0.0005)
+    # and trained with them (the loaded model's attributes are the recorded values either way):
+    # the optimiser's learning rate as SB3 logs it (a dump shows the last update's values), two
+    # rollouts of 32 steps
+    with open(os.path.join(run, "progress.csv"), newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2, rows
+    rates = [float(row["train/learning_rate"]) for row in rows if row.get("train/learning_rate")]
+    assert rates == [0.0005], rows
 
 
 def test_the_best_model_keeps_its_own_normalisation_statistics(trained):
@@ -244,7 +252,7 @@ def test_evaluate_checks_out_before_running(tmp_path):
 def test_evaluate_bad_input_fails_clearly(args, message, tmp_path):
     r = _run("evaluate.py", "--episodes", "1", "--out", str(tmp_path), *args)
     assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr
-    assert not (tmp_path / "CraneRecover-v0" / "results.json").exists()
+    assert list(tmp_path.iterdir()) == []  # nothing written, not even the env's folder
 
 
 @pytest.mark.parametrize(
