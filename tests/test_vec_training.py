@@ -1,6 +1,7 @@
 """train.py's batched env (agents.training.make_env(vec_env="batched"), agents.vec_wrappers):
-every env's transitions, episode statistics and residual augmentation are those of the
-SubprocVecEnv of per-env wrappers, bit for bit."""
+every env's transitions, episode safety statistics and residual augmentation are those of the
+SubprocVecEnv of per-env wrappers, bit for bit; the episode returns to SB3's rounding (VecMonitor
+sums float32 rewards, Monitor float64 ones rounded to 6 decimals)."""
 
 from __future__ import annotations
 
@@ -37,7 +38,9 @@ def _rollout(venv, n_steps: int, seed: int = 3):
     [("CraneRecover-v1", None), ("CraneLift-v1", {"base": "lift", "scale": 0.5, "limited": True})],
 )
 def test_batched_training_env_matches_subproc(env_id, residual):
-    kw = {"control_period": 0.5} if residual is None else {}  # short episodes: some end in the window
+    # short episodes: some end in the window (the residual's through its time limit, so its
+    # wrapper's terminal observation and restart are compared too)
+    kw = {"control_period": 0.5} if residual is None else {"max_episode_steps": 15}
     n = 60 if residual is None else 40
     a = _rollout(make_env(env_id, 2, seed=11, residual=residual, env_kwargs=kw, vec_env="batched"), n)
     b = _rollout(make_env(env_id, 2, seed=11, residual=residual, env_kwargs=kw, vec_env="subproc"), n)
@@ -46,11 +49,13 @@ def test_batched_training_env_matches_subproc(env_id, residual):
     np.testing.assert_array_equal(a[2], b[2])
     assert len(a[3]) == len(b[3])
     for (i, s, r, t), (j, s2, r2, t2) in zip(a[3], b[3]):
-        assert (i, s, r) == (j, s2, r2)
+        assert (i, s) == (j, s2)
+        # the episode return: SB3's VecMonitor sums the float32 rewards, its Monitor (in each
+        # SubprocVecEnv worker) the float64 ones, rounded to 6 decimals
+        assert abs(float(r) - r2) <= 1e-6 + 2e-7 * abs(r2), (r, r2)
         np.testing.assert_array_equal(t, t2)
     np.testing.assert_array_equal(np.array(a[4]), np.array(b[4]))
-    if residual is None:
-        assert a[3], "no episode ended within the window: the test checks no episode statistics"
+    assert a[3], "no episode ended within the window: the test checks no episode statistics"
 
 
 def test_make_env_refuses_an_unknown_vec_env():
