@@ -316,8 +316,9 @@ def test_error_converges_with_dt(name):
     by >= 2^3 (an observed order of at least 1 over the study). The step is BDF2 (order 2)
     between contact events and backward Euler (order 1) at them, so the observed order lies
     between 1 and 2 (measured 1.3-1.8, less at 10 ms where the tip-over is pre-asymptotic and at
-    1.25 ms in the rocking case, whose errors there are 5e-7 deg). Under ``EVENT_FLOOR`` (the
-    fixed-length event substeps' error) a halving need only not grow the error. The support-force orders are
+    1.25 ms in the rocking case, whose errors there are 3e-7 deg). Under ``EVENT_FLOOR`` (the
+    fixed-length event substeps' error, measured on the tip-over and applied there) a halving need
+    only not grow the error. The support-force orders are
     reported in the message only: a force jump at a contact event (touchdown of a lifted
     support, the ground failure's start) is resolved to within one step and does not converge
     pointwise."""
@@ -335,8 +336,10 @@ def test_error_converges_with_dt(name):
             f"  {key} errors {', '.join(f'{v:.3g}' for v in vals)} -> ratios {', '.join(f'{r:.2f}' for r in ratio)}"
             f" (orders {', '.join(f'{o:.2f}' for o in order)})"
         )
-        # a halving whose finer error is under the event substeps' floor need not fall, only not grow
-        floor = EVENT_FLOOR[key]
+        # a halving whose finer error is under the event substeps' floor need not fall, only not
+        # grow; the floor was measured on the tip-over (the rocking case's errors, 6e-6 to 3e-7
+        # deg, lie far below it: there every halving is held to the rule)
+        floor = EVENT_FLOOR[key] if name == "tip_ground_failure" else 0.0
         low = (np.abs(np.asarray(vals[1:])) < floor) & (ratio >= 0.9)
         if np.any((ratio < MIN_RATIO_EACH) & ~low) or np.prod(ratio) < 2.0 ** len(ratio):
             bad.append(key)
