@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import crane_env  # noqa: F401
+from crane_env.envs.sampler import PREROLL
 from crane_env.envs.vector import CraneSB3VecEnv, CraneVectorEnv
 
 N, STEPS = 3, 40
@@ -66,9 +67,11 @@ def test_autoreset_is_next_step_and_infos_are_batched():
     for _ in range(3):
         _, r, term, trunc, infos = venv.step(a)
     assert trunc.all() and "tilt_deg" in infos and infos["_tilt_deg"].all()
+    assert np.all(infos["time"] >= 0.3 - 1e-9)  # three steps of 0.1 s into the episode
     obs, r, term, trunc, infos = venv.step(a)  # the reset step
     assert np.all(r == 0.0) and not term.any() and not trunc.any()
-    assert np.all(infos["time"] < 1.0)  # a fresh episode
+    # a fresh episode: at its start (0 s, or PREROLL s after a start motion), not 0.1 s on
+    assert all(min(abs(t), abs(t - PREROLL)) < 1e-9 for t in infos["time"]), infos["time"]
     assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
     assert venv.observation_space.shape == (2, 43) and venv.action_space.shape == (2, 5)
     with pytest.raises(ValueError, match="rows"):
