@@ -17,6 +17,7 @@ from crane_env.envs.observation import COMMON, MARGIN_CAP, N_COMMON
 from crane_env.envs.tasks import TASKS, Task
 from crane_env.physics import Simulator
 from crane_env.physics import state as L
+from crane_env.physics.integrator import integrate_q
 from crane_env.physics.measures import MEASURES, NM, measure_slice
 
 
@@ -36,6 +37,54 @@ def _run(env_id, seed=3, steps=25, action_seed=7):
     return env, out
 
 
+def _rot(axis: int, a: float) -> np.ndarray:
+    """The rotation by ``a`` (rad) about the coordinate axis ``axis`` (0 x, 1 y, 2 z)."""
+    c, s = math.cos(a), math.sin(a)
+    i, j = (axis + 1) % 3, (axis + 2) % 3
+    R = np.eye(3)
+    R[i, i] = R[j, j] = c
+    R[i, j], R[j, i] = -s, s
+    return R
+
+
+def _check_base_angles_and_rates(env, phys):
+    """The base's Euler angles and rates (observation entries 0-5, physical values ``phys``)
+    against relations of their own, not the formulas of measures.py: the angles rebuild the
+    base rotation, Rz(yaw) Ry(pitch) Rx(roll) = Rz(-pi/2) R_0^6 (measures.py's convention); the
+    rates map onto the body angular velocity of the state (frame-6 axes) by the Z-Y-X forward
+    map, and are the angles' central difference along the present velocity."""
+    sim = env.sim
+    s = env.observation_structure
+    sc = env.observation_scales
+
+    def near(name, value, tol=1e-5):
+        assert phys[s[name]] == pytest.approx(value, rel=tol, abs=tol * sc[s[name]]), name
+
+    roll, pitch, yaw = sim.base_rpy
+    rebuilt = _rot(2, yaw) @ _rot(1, pitch) @ _rot(0, roll)
+    np.testing.assert_allclose(
+        rebuilt, _rot(2, -math.pi / 2) @ sim.base_rotation, rtol=0, atol=1e-12, err_msg="roll, pitch, yaw"
+    )
+    rates = sim.measures[measure_slice("roll_rate").start : measure_slice("yaw_rate").stop]
+    sr, cr, sp, cp = math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch)
+    forward = np.array([[1.0, 0.0, -sp], [0.0, cr, sr * cp], [0.0, -sr, cr * cp]])
+    np.testing.assert_allclose(forward @ rates, sim.x[L.V_ANG], rtol=0, atol=1e-12, err_msg="the Euler rates")
+    state, h, ends = sim.get_state(), 1e-6, []
+    for step in (h, -h):
+        moved = state.copy()
+        integrate_q(moved[: L.NX], step)
+        sim.set_state(moved)
+        ends.append(sim.base_rpy)
+    sim.set_state(state)
+    fd = (ends[0] - ends[1] + math.pi) % (2 * math.pi) - math.pi
+    np.testing.assert_allclose(rates, fd / (2 * h), rtol=1e-6, atol=1e-9, err_msg="rates against the angles")
+    near("base_roll", roll)
+    near("base_pitch", pitch)
+    near("base_yaw", (yaw - env._yaw0 + math.pi) % (2 * math.pi) - math.pi)
+    for name, rate in zip(("base_roll_rate", "base_pitch_rate", "base_yaw_rate"), rates, strict=True):
+        near(name, rate)
+
+
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_observation_matches_the_simulators_properties(env_id):
     env, traj = _run(env_id)
@@ -47,11 +96,7 @@ def test_observation_matches_the_simulators_properties(env_id):
     def near(name, value, tol=1e-5):
         assert phys[s[name]] == pytest.approx(value, rel=tol, abs=tol * env.observation_scales[s[name]]), name
 
-    rpy = sim.base_rpy
-    near("base_roll", rpy[0])
-    near("base_pitch", rpy[1])
-    yaw = (rpy[2] - env._yaw0 + math.pi) % (2 * math.pi) - math.pi
-    near("base_yaw", yaw)
+    _check_base_angles_and_rates(env, phys)
     drift = sim.base_position - env._p0
     near("base_drift_x", drift[0])
     near("base_drift_y", drift[1])
@@ -81,12 +126,20 @@ def test_observation_matches_the_simulators_properties(env_id):
         d = np.array(env.scenario.target) - sim.hook_position
         for k, ax in enumerate("xyz"):
             near(f"target_d{ax}", d[k])
-    # the body-rate entries: Z-Y-X Euler rates of the body angular velocity, by finite difference
-    # of the Euler angles over the last control step is too coarse; check the kinematic relation
-    w = sim.x[L.V_ANG]
-    r, pch = rpy[0], rpy[1]
-    yaw_rate = (math.sin(r) * w[1] + math.cos(r) * w[2]) / math.cos(pch)
-    near("base_yaw_rate", yaw_rate)
+    # but for Recover-v0 (which tips), the runs' bases barely tilt or turn (hundredths of a rad
+    # and of a rad/s): a wrong sign of a term that the roll or the pitch multiplies would not
+    # show, so the same checks at a base set tilted and turning, every angle and rate off zero
+    state = sim.get_state()
+    quat = np.array([0.5, 0.09, 0.03, 0.86])  # (w, x, y, z): roll 0.14, pitch -0.13, yaw 0.51 rad
+    state[L.Q_QUAT] = quat / np.linalg.norm(quat)
+    state[L.V_ANG] = (0.05, -0.08, 0.1)
+    sim.set_state(state)
+    obs = env._observe()
+    assert obs is not None, "the tilted state's observation must be finite"
+    rpy = sim.base_rpy
+    rates = sim.measures[measure_slice("roll_rate").start : measure_slice("yaw_rate").stop]
+    assert np.all(np.abs(rpy[:2]) > 0.1) and np.all(np.abs(rates) > 0.03), (rpy, rates)
+    _check_base_angles_and_rates(env, obs * env.observation_scales)
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)

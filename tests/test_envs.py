@@ -73,15 +73,22 @@ def test_scenario_replay_gives_the_same_episode(env_id):
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_reward_is_the_sum_of_its_terms_and_reset_info_has_the_same_keys(env_id):
+    """The reward is the sum of the info's reward terms; the cost is 1 exactly while the
+    stability margin (the simulator's, capped at MARGIN_CAP as observed) is under the weights'
+    margin threshold; the reset's info has the step's keys."""
+    from crane_env.envs.observation import MARGIN_CAP
+
     env = gym.make(env_id)
+    u = env.unwrapped
     env.action_space.seed(1)  # reset(seed=) seeds the env's generator, not its action space
     _, info0 = env.reset(seed=1)
     for _ in range(10):
         _, r, _, _, info = env.step(env.action_space.sample())
         terms = {k: v for k, v in info.items() if k.startswith("reward_")}
         assert terms and r == sum(terms.values())
+        margin = min(u.sim.stability().margin, MARGIN_CAP)
+        assert info["cost"] == float(margin < u.weights.margin_threshold), (info["cost"], margin)
     assert set(info0) <= set(info) and all(k in info0 for k in terms)
-    assert info["cost"] in (0.0, 1.0)
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -117,21 +124,51 @@ def test_bad_actions_and_arguments():
         RewardWeights(overturn=-1.0)
 
 
-def test_kwargs_override_model_ranges_weights_period_and_threshold():
+def test_kwargs_override_model_ranges_weights_period_tilt_limit_and_target_tolerance():
+    """The kwargs change what the env does, not only what it stores: the model's physics step
+    (a field the per-episode model_for keeps, unlike the friction it redraws) is the one the
+    simulator integrates with; a step runs frame_skip of them and advances the time by the
+    control period; the ranges draw the scenario; the tilt term is -w.tilt (tilt / limit)^2
+    with the given weight and limit; the margin threshold sets the margin term and the cost;
+    the target tolerance decides the Lift's arrival; and the tilt limit ends a tipping
+    Recover episode as an overturn below the default 25 deg."""
     from crane_env.physics import reference
 
     env = gym.make(
         "CraneLift-v0",
-        model=reference().with_friction(0.5, 0.4),
+        model=reference().replace(dt=1 / 1200),
         ranges=ScenarioRanges(rope=(3.0, 3.0)),
-        reward_weights=RewardWeights(tilt=2.0),
+        reward_weights=RewardWeights(tilt=2.0, margin_threshold=6.0),  # over MARGIN_CAP: always short
         control_period=0.05,
         tilt_limit_deg=20.0,
+        target_tolerance=1000.0,  # any hook position is at the target
     )
     u = env.unwrapped
-    assert u.dt == pytest.approx(0.05) and u.tilt_limit == pytest.approx(20 * DEG)
-    _, info = env.reset(seed=0)
-    assert info["scenario"].rope == 3.0 and u.weights.tilt == 2.0
+    _, info0 = env.reset(seed=0)
+    assert info0["scenario"].rope == 3.0
+    assert u.sim.model.dt == 1 / 1200 and u.frame_skip == 60, (u.sim.model.dt, u.frame_skip)
+    steps0 = u.sim.event_counts[0]
+    _, _, term, _, info = env.step(np.zeros(4, np.float32))
+    assert u.sim.event_counts[0] - steps0 == 60, "one step runs 60 physics steps of 1/1200 s"
+    assert info["time"] - info0["time"] == pytest.approx(0.05, abs=1e-12)
+    tilt = math.radians(info["tilt_deg"])
+    assert info["reward_tilt"] == pytest.approx(-2.0 * (tilt / (20 * DEG)) ** 2, rel=1e-12)
+    assert info["reward_margin"] == pytest.approx(-0.5 * (6.0 - info["stability_margin"]), rel=1e-12)
+    assert info["cost"] == 1.0, "a margin under the threshold is a cost"
+    # 10 m from the target (the default 0.5 m tolerance would not count it), hook steady: arrived
+    assert info["target_distance"] > 1.0 and info["is_success"] and term, info["target_distance"]
+    assert info["reward_success"] == RewardWeights().success
+
+    env = gym.make("CraneRecover-v0", tilt_limit_deg=20.0)
+    env.reset(seed=0, options={"scenario": _recover_scenario()})
+    a = np.zeros(5, np.float32)
+    a[4] = -1.0
+    for _ in range(300):
+        _, r, term, trunc, info = env.step(a)
+        if term or trunc:
+            break
+    assert term and info["overturned"] and not info["boom_on_ground"], info["tilt_deg"]
+    assert 20.0 < info["tilt_deg"] < 25.0, info["tilt_deg"]
 
 
 def _recover_scenario(**kw):

@@ -186,16 +186,35 @@ def test_the_terminal_state_is_absorbing_and_one_off_terms_come_once():
 
 @pytest.mark.parametrize("difficulty", DIFFICULTIES)
 def test_pads_draw_steel_friction_and_the_wheels_the_papers_levels(difficulty):
+    """The drawn scenario's pads (the four outriggers) have steel friction, its wheels one of the
+    paper's levels, and its slope is one the pads hold; and the simulated model is that
+    scenario's: each support carries its (mu_s, mu_c) in the model and in the packed LuGre
+    rows (both axes), and the gravity vector is tilted by the scenario's slope towards its
+    downhill azimuth."""
     env = gym.make("CraneRecover-v1", difficulty=difficulty).unwrapped
     levels = {(0.9, 0.7), (0.1, 0.06), (0.08, 0.03)}
     for seed in range(4):
         env.reset(seed=seed)
-        f = env.scenario.friction
+        sc = env.scenario
+        f = sc.friction
         assert PAD_FRICTION[0] <= f[0][0] <= PAD_FRICTION[1] and len(set(f[:4])) == 1
         assert f[0][1] == pytest.approx(f[0][0] * 0.7 / 0.9)
         assert f[4] in levels and len(set(f[4:])) == 1
         # the site slope is what the pads hold with a margin
-        assert math.tan(env.scenario.slope) <= 0.5 * f[0][1] + 1e-12
+        assert math.tan(sc.slope) <= 0.5 * f[0][1] + 1e-12
+        # the model simulated is the scenario's, support by support (pads first, then wheels)
+        model = env.sim.model
+        assert [s.kind for s in model.supports] == ["outrigger"] * 4 + ["wheel"] * 4
+        assert [(s.friction.mu_s, s.friction.mu_c) for s in model.supports] == list(f), seed
+        lugre = env.sim.params.lugre
+        for axis in (0, 1):
+            np.testing.assert_array_equal(lugre[:8, axis, :2], np.array(f), err_msg=f"packed LuGre, axis {axis}")
+        assert (model.gravity.slope, model.gravity.downhill) == (sc.slope, sc.downhill), seed
+        g = env.sim.params.gravity
+        assert sc.slope > 0.0, "a draw with a slope, so that the gravity's tilt can show"
+        assert math.atan2(math.hypot(g[0], g[1]), -g[2]) == pytest.approx(sc.slope, rel=1e-12), seed
+        azimuth = math.atan2(g[1], g[0]) - sc.downhill
+        assert abs((azimuth + math.pi) % (2 * math.pi) - math.pi) < 1e-9, seed
 
 
 def test_difficulties_order_the_load_and_the_failure_depth():
