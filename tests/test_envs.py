@@ -159,14 +159,7 @@ def test_kwargs_override_model_ranges_weights_period_tilt_limit_and_target_toler
     assert info["target_distance"] > 1.0 and info["is_success"] and term, info["target_distance"]
     assert info["reward_success"] == RewardWeights().success
 
-    env = gym.make("CraneRecover-v0", tilt_limit_deg=20.0)
-    env.reset(seed=0, options={"scenario": _recover_scenario()})
-    a = np.zeros(5, np.float32)
-    a[4] = -1.0
-    for _ in range(300):
-        _, r, term, trunc, info = env.step(a)
-        if term or trunc:
-            break
+    term, trunc, info = _tip_over(gym.make("CraneRecover-v0", tilt_limit_deg=20.0))
     assert term and info["overturned"] and not info["boom_on_ground"], info["tilt_deg"]
     assert 20.0 < info["tilt_deg"] < 25.0, info["tilt_deg"]
 
@@ -187,17 +180,25 @@ def _recover_scenario(**kw):
     return Scenario(**base)
 
 
-def test_overturning_terminates_and_the_time_limit_truncates():
-    env = gym.make("CraneRecover-v0")
+def _tip_over(env):
+    """``env`` on the tipping scenario, levers still and the load held, until its episode ends
+    (at most 300 steps): (terminated, truncated, the last info)."""
     env.reset(seed=0, options={"scenario": _recover_scenario()})
     a = np.zeros(5, np.float32)
     a[4] = -1.0
     for _ in range(300):
-        _, r, term, trunc, info = env.step(a)
+        _, _, term, trunc, info = env.step(a)
         if term or trunc:
             break
+    return term, trunc, info
+
+
+def test_overturning_terminates_and_the_time_limit_truncates():
+    term, trunc, info = _tip_over(gym.make("CraneRecover-v0"))
     assert term and not trunc and info["overturned"] and info["tilt_deg"] > 25
     assert info["reward_overturn"] == -RewardWeights().overturn
+    a = np.zeros(5, np.float32)
+    a[4] = -1.0  # the load held
     env = gym.make("CraneRecover-v0", max_episode_steps=15)
     env.reset(seed=0, options={"scenario": _recover_scenario(failure_support=-1)})
     flags = [env.step(a)[2:4] for _ in range(15)]

@@ -167,6 +167,18 @@ def port_flows(hyd, j, P):
 
 
 @njit
+def _split(hyd, k, a_in, a_e, p_fed, ps):
+    """The pump flow's split at pump-line pressure ps (Pa): the bypass's Q_e, the feed's Q_i (none
+    while ps <= p_fed: the load-holding check valve), the relief's Q_r, each with its d/d(ps)."""
+    qe, dqe = orifice(k, a_e, ps - hyd[H_PE])
+    qi = dqi = 0.0
+    if ps > p_fed:
+        qi, dqi = orifice(k, a_in, ps - p_fed)
+    qr, dqr = relief(hyd, ps, hyd[H_PREL])
+    return qe, dqe, qi, dqi, qr, dqr
+
+
+@njit
 def supply_pressure(hyd, Q, a_in, a_e, p_fed, ps0):
     """Pump-line pressure P_s (Pa) of one function from the flow split Q = Q_e + Q_i + Q_relief
     (eqs. 9, 11) with a load-holding check valve (no flow back when P_s < P_fed).
@@ -186,12 +198,7 @@ def supply_pressure(hyd, Q, a_in, a_e, p_fed, ps0):
     dqi = dqe = dqr = 0.0
     converged = False  # the flows and slopes below are then those at ps already
     for _ in range(60):
-        qe, dqe = orifice(k, a_e, ps - pe)
-        if ps > p_fed:
-            qi, dqi = orifice(k, a_in, ps - p_fed)
-        else:
-            qi, dqi = 0.0, 0.0
-        qr, dqr = relief(hyd, ps, prel)
+        qe, dqe, qi, dqi, qr, dqr = _split(hyd, k, a_in, a_e, p_fed, ps)
         r = qe + qi + qr - Q
         if r > 0.0:
             hi = ps
@@ -209,12 +216,7 @@ def supply_pressure(hyd, Q, a_in, a_e, p_fed, ps0):
             break
         ps = nxt
     if not converged:  # ps moved after the last evaluation
-        qe, dqe = orifice(k, a_e, ps - pe)
-        if ps > p_fed:
-            qi, dqi = orifice(k, a_in, ps - p_fed)
-        else:
-            qi, dqi = 0.0, 0.0
-        qr, dqr = relief(hyd, ps, prel)
+        qe, dqe, qi, dqi, qr, dqr = _split(hyd, k, a_in, a_e, p_fed, ps)
     d = dqe + dqi + dqr
     dps = dqi / d if d > 0.0 else 0.0
     return ps, qi, qe, qr, dps, dqi
