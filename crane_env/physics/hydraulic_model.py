@@ -21,13 +21,35 @@ NOT_A_QUANTITY = (str, bytes, bool, np.bool_)
 
 def as_float(value) -> float | None:
     """float(value) for a real number, None for what is no quantity: a string, a bool, None, an
-    array or list, a complex number, an int past the float range (10**400)."""
-    if isinstance(value, NOT_A_QUANTITY) or value is None or isinstance(value, (np.ndarray, list, tuple, complex)):
-        return None
+    array (even of one number) or list, a complex number, an int past the float range (10**400)."""
+    if (
+        isinstance(value, NOT_A_QUANTITY)
+        or value is None
+        or isinstance(value, (np.ndarray, complex, np.complexfloating))
+    ):
+        return None  # (numpy's complex scalars would pass float() with a warning, their imaginary part dropped)
     try:
         return float(value)
     except (TypeError, ValueError, OverflowError):
         return None
+
+
+def as_floats(value) -> np.ndarray | None:
+    """``value`` (a sequence or array of any shape) as a float64 array of its shape, None where
+    it is a string or ragged or an entry is no quantity (``as_float``: no bools, which numpy
+    would take as 1.0)."""
+    if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
+        return value.astype(np.float64)
+    if isinstance(value, (str, bytes)):
+        return None
+    try:
+        entries = np.asarray(value, dtype=object)
+    except ValueError:  # ragged
+        return None
+    floats = [as_float(x) for x in entries.flat]
+    if any(x is None for x in floats):
+        return None
+    return np.array(floats, dtype=np.float64).reshape(entries.shape)
 
 
 def _pos(owner: str, name: str, value: float, allow_zero: bool = False) -> float:
@@ -97,7 +119,7 @@ class Actuator:
             object.__setattr__(self, "stroke", _pos("Actuator", "stroke", self.stroke))
             if self.A2 > self.A1:
                 raise ValueError(f"Actuator.A2 (rod side) must not exceed A1, got {self.A2!r} > {self.A1!r}")
-        elif as_float(self.stroke) is None or not as_float(self.stroke) > 0.0:
+        elif not (as_float(self.stroke) or 0.0) > 0.0:  # no quantity (None) counts as 0
             # a motor turns without end: inf, or any positive number, which nothing reads
             raise ValueError(f"Actuator.stroke of a motor must be > 0 (inf: unbounded), got {self.stroke!r}")
 
@@ -147,11 +169,10 @@ class BoomCylinderGeometry:
     below: float = 0.35
 
     def __post_init__(self):
-        eye = self.cabin_eye
-        vals = [as_float(v) for v in eye] if isinstance(eye, (tuple, list, np.ndarray)) else []
-        if len(vals) != 2 or any(v is None or not math.isfinite(v) for v in vals):
-            raise ValueError(f"BoomCylinderGeometry.cabin_eye must be 2 finite values (m), got {eye!r}")
-        object.__setattr__(self, "cabin_eye", (vals[0], vals[1]))
+        eye = as_floats(self.cabin_eye)
+        if eye is None or eye.shape != (2,) or not np.all(np.isfinite(eye)):
+            raise ValueError(f"BoomCylinderGeometry.cabin_eye must be 2 finite values (m), got {self.cabin_eye!r}")
+        object.__setattr__(self, "cabin_eye", (float(eye[0]), float(eye[1])))
         object.__setattr__(self, "along", _pos("BoomCylinderGeometry", "along", self.along))
         object.__setattr__(self, "below", _pos("BoomCylinderGeometry", "below", self.below, allow_zero=True))
 

@@ -28,7 +28,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from crane_env.physics.hydraulic_model import Hydraulics, as_float, pack_hydraulics
+from crane_env.physics.hydraulic_model import Hydraulics, as_float, as_floats, pack_hydraulics
 from crane_env.physics.state import (
     HULL_BODY,
     HULL_FIRST,
@@ -137,13 +137,10 @@ def _instance(owner: str, name: str, value, cls):
 
 
 def _vector(owner: str, name: str, value, n: int = 3) -> tuple[float, ...]:
-    try:
-        entries = [as_float(x) for x in np.asarray(value, dtype=object).reshape(-1)]
-    except ValueError:  # ragged
-        entries = [None]
-    if isinstance(value, (str, bytes)) or any(x is None for x in entries):  # no bools (True as 1.0 m), no strings
+    arr = as_floats(value)
+    if arr is None:  # no bools (True as 1.0 m), no strings
         raise ValueError(f"{owner}.{name} must have {n} real numbers, got {value!r}")
-    arr = np.array(entries, dtype=float)
+    arr = arr.reshape(-1)
     if arr.shape != (n,):
         raise ValueError(f"{owner}.{name} must have {n} entries, got {value!r}")
     if not np.all(np.isfinite(arr)):
@@ -392,10 +389,10 @@ class Ground:
         _set(self, "compliance", _positive("Ground", "compliance", self.compliance, allow_zero=True))
         _set(self, "creep_time", _positive("Ground", "creep_time", self.creep_time))
         for name in ("failure_time", "bearing_capacity"):  # numbers that may be inf
-            v = getattr(self, name)
-            if as_float(v) is None:
-                raise ValueError(f"Ground.{name} must be a number, got {v!r}")
-            _set(self, name, as_float(v))
+            v = as_float(getattr(self, name))
+            if v is None:
+                raise ValueError(f"Ground.{name} must be a number, got {getattr(self, name)!r}")
+            _set(self, name, v)
         if math.isnan(self.failure_time) or self.failure_time < 0.0:
             raise ValueError(f"Ground.failure_time must be >= 0 or inf, got {self.failure_time!r}")
         _set(self, "failure_depth", _positive("Ground", "failure_depth", self.failure_depth, allow_zero=True))

@@ -23,7 +23,7 @@ from crane_env.physics.buffers import _P_SLICES, PARAM_SHAPES, flat_work
 from crane_env.physics.contacts import contact_positions
 from crane_env.physics.control import control_step, refresh
 from crane_env.physics.dynamics import kinematics, make_work, rope_chart, rope_quaternion
-from crane_env.physics.hydraulic_model import as_float
+from crane_env.physics.hydraulic_model import as_float, as_floats
 from crane_env.physics.integrator import integrate_q, mechanical_energy
 from crane_env.physics.measures import (
     M_ROLL,
@@ -62,24 +62,6 @@ class Stability:
     force_angle: float  # N rad, Papadopoulos-Rey measure (negative = tipping)
     center_of_pressure: tuple[float, float]  # m, world x, y
     polygon: tuple[int, ...]  # support indices of the polygon of loaded supports, ccw
-
-
-def _floats(values) -> np.ndarray | None:
-    """``values`` as a float64 array, or None where they are no real numbers (strings, bools,
-    complex numbers, ints past the float range)."""
-    if isinstance(values, (list, tuple)) and any(isinstance(x, (bool, np.bool_)) for x in values):
-        return None  # numpy would take [True, 0, 0, 0] as ints
-    try:
-        a = np.asarray(values)
-        if a.dtype.kind not in "iuf" and not (
-            a.dtype.kind == "O" and all(isinstance(x, (int, float, np.integer, np.floating)) for x in a.flat)
-        ):
-            return None
-        if a.dtype.kind == "O" and any(isinstance(x, (bool, np.bool_)) for x in a.flat):
-            return None
-        return a.astype(np.float64)
-    except (TypeError, ValueError, OverflowError):
-        return None
 
 
 def _check_x(x: np.ndarray, what: str) -> None:
@@ -376,7 +358,7 @@ class Simulator:
         Positive: swing counter-clockwise seen from above, boom up, telescope out, rope in.
         Values beyond +-10 V are saturated at +-10 V (full stroke); NaN or inf raise ValueError.
         """
-        u = _floats(voltages)
+        u = as_floats(voltages)
         if u is None or u.shape != (4,) or not np.all(np.isfinite(u)):
             raise ValueError(f"voltages must be 4 finite values (V), got {voltages!r}")
         if self.drive[L.DRIVE_MODE] != L.DRIVE_HYDRAULIC:
@@ -412,7 +394,7 @@ class Simulator:
         qref = qref0 + qdref0 * (t - t0)
         qref[1:] = np.minimum(np.maximum(qref[1:], lims[:, 1]), lims[:, 2])
         if targets is not None:
-            tg = _floats(targets)
+            tg = as_floats(targets)
             if tg is None or tg.shape != (4,) or not np.all(np.isfinite(tg)):
                 raise ValueError(f"targets must be 4 finite values, got {targets!r}")
             for m, name in ((1, "q8 (pi/2 + elevation), rad"), (2, "q9 (telescope), m"), (3, "q13 (rope), m")):
@@ -420,7 +402,7 @@ class Simulator:
                 if not lo <= tg[m] <= hi:
                     raise ValueError(f"targets[{m}], {name}, must lie in the joint's range [{lo}, {hi}], got {tg[m]!r}")
             qref = tg
-        rt = np.zeros(4) if rates is None else _floats(rates)
+        rt = np.zeros(4) if rates is None else as_floats(rates)
         if rt is None or rt.shape != (4,) or not np.all(np.isfinite(rt)):
             raise ValueError(f"rates must be 4 finite values, got {rates!r}")
         if switch:
