@@ -467,3 +467,30 @@ def test_load_fraction_is_a_share_of_the_compliant_limit(task):
         env.reset(seed=seed)
         assert env.sim.settled, (seed, env.scenario.payload)
     env.close()
+
+
+def test_model_for_builds_the_scenario_friction_whatever_the_memo_holds():
+    """The sampler's supports memo (``ScenarioSampler._with_friction``) changes no model: each
+    support of ``model_for`` equals the base support with the scenario's levels, a repeated
+    scenario takes the same Support objects, levels that are no floats bypass the memo (an int
+    is taken, a bool still refused: 1 == True must not find 1's entry), and a full memo is
+    cleared, not grown."""
+    from dataclasses import replace
+
+    u = gym.make("CraneRecover-v1").unwrapped
+    sp = u.sampler
+    _, info = u.reset(seed=3)
+    sc = info["scenario"]
+    m1 = sp.model_for(sc)
+    for s, b, (mu_s, mu_c) in zip(m1.supports, sp.base_model.supports, sc.friction, strict=True):
+        assert s == b.with_friction(mu_s, mu_c)
+    m2 = sp.model_for(sc)
+    assert all(a is b for a, b in zip(m1.supports, m2.supports, strict=True))
+    b0 = sp.base_model.supports[0]
+    assert sp._with_friction(b0, 1.0, 1.0).friction.mu_s == 1.0  # remembered
+    assert sp._with_friction(b0, 1, 1).friction.mu_c == 1.0
+    with pytest.raises(ValueError, match="mu_s"):
+        sp._with_friction(b0, True, 1.0)
+    for k in range(3 * sp.SUPPORT_MEMO):
+        sp.model_for(replace(sc, friction=((0.5 + 1e-3 * k, 0.4),) * 8))
+    assert len(sp._supports) <= sp.SUPPORT_MEMO

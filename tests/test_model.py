@@ -20,6 +20,63 @@ def test_reference_builds_and_packs_read_only():
         p.body_mass[0] = 1.0  # read-only
 
 
+def test_pack_memo_packs_the_same_numbers_and_reuses_only_the_very_same_objects():
+    """``PackMemo``: a model packed through the memo has the buffer a fresh pack gives, bit for
+    bit, whether its parts come from the memo (a model made by ``replace`` from one packed
+    before) or not; the very same model gets its buffer back, an equal but other object does
+    not; the parts it shares are read-only."""
+    from crane_env.physics.model import PackMemo, pack_flat
+
+    base = reference()
+    memo = PackMemo()
+    buf0, _ = pack_flat(base, memo)
+    assert np.array_equal(buf0, pack_flat(base)[0])
+    assert pack_flat(base, memo)[0] is buf0  # the very same model: its buffer back
+    assert pack_flat(reference(), memo)[0] is not buf0  # an equal model, another object: packed
+    # the base again, then models that change what scenarios change: fresh numbers every time
+    pack_flat(base, memo)
+    changed = [
+        base.with_friction(0.3, 0.2, which="outriggers"),
+        base.with_ground(2, Ground(failure_time=3.0, failure_depth=0.1)),
+        base.replace(gravity=Gravity(slope=0.05, downhill=1.0)),
+        base.replace(friction=False),
+        base.replace(geometry=dataclasses.replace(base.geometry, stop_boom=(4.0e9, 5.0e7))),
+        base.replace(hull=dataclasses.replace(base.hull, contact=dataclasses.replace(base.hull.contact, k=4.0e6))),
+    ]
+    for m in changed:
+        got, views = pack_flat(m, memo)
+        want = pack_flat(m)[0]
+        assert got.tobytes() == want.tobytes() and not np.array_equal(got, buf0)
+        assert not got.flags.writeable and not views.dh.flags.writeable
+    # what the memo holds for the parts is shared: read-only
+    for _, value in memo.parts.values():
+        for a in value if isinstance(value, tuple) else (value,):
+            assert not a.flags.writeable
+    # the memo keeps MODELS buffers: the last two models come back, an older one is packed anew
+    a, b = changed[0], changed[1]
+    ba, bb = pack_flat(a, memo)[0], pack_flat(b, memo)[0]
+    assert pack_flat(a, memo)[0] is ba and pack_flat(b, memo)[0] is bb
+    pack_flat(changed[2], memo)
+    assert pack_flat(a, memo)[0] is not ba
+
+
+def test_simulator_set_model_packs_as_a_fresh_simulator_and_copies_carry_no_memo():
+    """The simulator's pack memo changes no number: a simulator that went through other models
+    holds, for a model, the buffer a new simulator on it holds; a copy packs its own."""
+    import copy
+
+    base = reference()
+    other = base.with_friction(0.2, 0.1, which="wheels")
+    sim = Simulator(base)
+    sim.set_model(other)
+    sim.set_model(base)
+    assert sim.pflat.tobytes() == Simulator(base).pflat.tobytes()
+    sim.set_model(other)
+    assert sim.pflat.tobytes() == Simulator(other).pflat.tobytes()
+    twin = copy.deepcopy(sim)
+    assert twin.pflat.tobytes() == sim.pflat.tobytes() and twin._pack_memo is not sim._pack_memo
+
+
 @pytest.mark.parametrize(
     "make, field",
     [

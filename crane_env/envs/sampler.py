@@ -52,6 +52,10 @@ class ScenarioSampler:
         self.ranges = ranges
         self.task = task
         self.sim = sim
+        #: the supports with the friction levels of recent scenarios (``model_for``): (base
+        #: support's id, mu_s, mu_c) -> (that support, it with the levels). The wheels' levels
+        #: repeat from episode to episode, and a failing episode builds its model twice.
+        self._supports: dict[tuple, tuple] = {}
 
     def nominal_hook(self, swing: float, elevation: float, telescope: float, rope: float) -> np.ndarray:
         """World hook position (m) of a pose with the carrier upright on its outriggers, unsettled
@@ -175,10 +179,30 @@ class ScenarioSampler:
         self.sim.reset(swing=sc.swing, elevation=sc.elevation, telescope=sc.telescope, rope=sc.rope, payload=sc.payload)
         return int(np.argmax(self.sim.support_forces[:4]))
 
+    #: entries of the supports' memo, cleared when full (the pads' levels are drawn anew)
+    SUPPORT_MEMO = 64
+
+    def _with_friction(self, s, mu_s: float, mu_c: float):
+        """``s.with_friction(mu_s, mu_c)``, the same object for the same support and levels (a
+        frozen Support: equal levels give an equal Support). Levels that are no floats (an int,
+        a bool the validation refuses) are not remembered: 1 == True would find 1's entry."""
+        if not (isinstance(mu_s, float) and isinstance(mu_c, float)):
+            return s.with_friction(mu_s, mu_c)
+        key = (id(s), mu_s, mu_c)
+        hit = self._supports.get(key)
+        if hit is not None and hit[0] is s:
+            return hit[1]
+        if len(self._supports) >= self.SUPPORT_MEMO:
+            self._supports.clear()
+        out = s.with_friction(mu_s, mu_c)
+        self._supports[key] = (s, out)
+        return out
+
     def model_for(self, sc: Scenario) -> CraneModel:
         """The base model with the scenario's friction, ground and site slope."""
         sups = [
-            s.with_friction(mu_s, mu_c) for s, (mu_s, mu_c) in zip(self.base_model.supports, sc.friction, strict=True)
+            self._with_friction(s, mu_s, mu_c)
+            for s, (mu_s, mu_c) in zip(self.base_model.supports, sc.friction, strict=True)
         ]
         grounds = list(self.base_model.grounds)
         if sc.failure_support >= 0:

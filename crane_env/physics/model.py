@@ -954,9 +954,9 @@ def _pack_hull(hull: Hull) -> tuple[np.ndarray, np.ndarray]:
     return pos, box
 
 
-def pack(model: CraneModel) -> Params:
-    """Pack a model into the arrays of :class:`Params` (made read-only)."""
-    geo = model.geometry
+def _pack_geometry(geo: CraneGeometry) -> tuple[np.ndarray, ...]:
+    """The chain's arrays of :class:`Params`: dh, jtype, body_mass, body_com, body_inertia and
+    the end stops (limits)."""
     dh = np.array([[r.theta, r.d, r.a, r.alpha, 0.0] for r in geo.rows])
     dh[3, 4] = ROPE_CHART_ROTATION  # joint 10
     jtype = np.array([0.0 if r.joint == "revolute" else 1.0 for r in geo.rows])
@@ -968,6 +968,66 @@ def pack(model: CraneModel) -> Params:
         mass[i] = b.mass
         com[i] = b.com
         inertia[i] = np.array(b.inertia)
+    el = [math.pi / 2 + math.radians(a) for a in geo.elevation_range_deg]
+    limits = np.array(
+        [
+            [7.0, el[0], el[1], *geo.stop_boom],
+            [8.0, *geo.telescope_range, *geo.stop_telescope],
+            [12.0, geo.rope_range[0], math.inf, *geo.stop_rope],
+        ]
+    )
+    return dh, jtype, mass, com, inertia, limits
+
+
+class PackMemo:
+    """What :func:`pack_flat` packed last for one owner (a simulator), so that the next model
+    packs faster, to the same numbers: the flat buffers of the last ``MODELS`` models, and the
+    arrays of the model parts that no scenario changes (the geometry, the hull, the hydraulic
+    drive), each for the part object it packed last. Models and their parts are frozen
+    dataclasses, so the same object packs to the same numbers; a model made with
+    :meth:`CraneModel.replace` holds the parts it did not change, the same objects. The memo
+    holds the objects, so that no id is reused while it keys on them; it matches by identity
+    (``is``), never by equality (a deep comparison would cost what the packing does)."""
+
+    #: flat buffers kept: an episode's model and the base model its draws run on
+    MODELS = 2
+
+    __slots__ = ("models", "parts")
+
+    def __init__(self) -> None:
+        self.models: list[tuple[CraneModel, np.ndarray, Params]] = []
+        self.parts: dict[str, tuple[object, object]] = {}
+
+    def part(self, name: str, obj, make):
+        """``make(obj)``, or what it gave the last time for this very object."""
+        hit = self.parts.get(name)
+        if hit is not None and hit[0] is obj:
+            return hit[1]
+        value = make(obj)
+        for a in value if isinstance(value, tuple) else (value,):
+            a.setflags(write=False)  # shared by every pack that takes it from here
+        self.parts[name] = (obj, value)
+        return value
+
+    def flat(self, model: CraneModel):
+        """The (buffer, Params) packed last for this very model, or None."""
+        for m, buf, views in self.models:
+            if m is model:
+                return buf, views
+        return None
+
+    def keep(self, model: CraneModel, buf: np.ndarray, views: Params) -> None:
+        self.models = [(model, buf, views), *self.models[: self.MODELS - 1]]
+
+
+def _params(model: CraneModel, memo: PackMemo | None = None) -> Params:
+    """The arrays of :class:`Params` for ``model`` (not yet in one buffer); ``memo`` gives the
+    parts it packed before (:class:`PackMemo`)."""
+
+    def part(name, obj, make):
+        return make(obj) if memo is None else memo.part(name, obj, make)
+
+    dh, jtype, mass, com, inertia, limits = part("geometry", model.geometry, _pack_geometry)
     sup_pos = np.array([s.position for s in model.supports])
     kc = np.zeros((NC, 2))
     lugre = np.zeros((NC, 2, 6))
@@ -981,7 +1041,7 @@ def pack(model: CraneModel) -> Params:
     hull = model.hull
     kc[IC_HULL:] = (hull.contact.k, hull.contact.c)
     lugre[IC_HULL:, 0] = lugre[IC_HULL:, 1] = _lugre_row(hull.contact.friction)
-    hull_pos, hull_box = _pack_hull(hull)
+    hull_pos, hull_box = part("hull", hull, _pack_hull)
     if not model.friction:
         # sigma_0 = sigma_1 = sigma_2 = 0: F_f = 0 exactly, eta = 1 keeps eq. 7 regular
         lugre[:] = [1.0, 1.0, 0.0, 0.0, 0.0, 1.0]
@@ -1001,35 +1061,40 @@ def pack(model: CraneModel) -> Params:
         ]
     )
     servo = np.array([model.ideal_drive.kp, model.ideal_drive.kd]).T.copy()
-    hyd = pack_hydraulics(model.hydraulics)
-    el = [math.pi / 2 + math.radians(a) for a in geo.elevation_range_deg]
-    limits = np.array(
-        [
-            [7.0, el[0], el[1], *geo.stop_boom],
-            [8.0, *geo.telescope_range, *geo.stop_telescope],
-            [12.0, geo.rope_range[0], math.inf, *geo.stop_rope],
-        ]
-    )
-    p = Params(
+    hyd = part("hydraulics", model.hydraulics, pack_hydraulics)
+    return Params(
         dh, jtype, mass, com, inertia, sup_pos, kc, lugre, ground, model.gravity.vector(), servo, hyd, limits,
         hull_pos, hull_box, np.array([float(EVENT_SCHEMES.index(model.event_scheme))]),
     )  # fmt: skip
+
+
+def pack(model: CraneModel) -> Params:
+    """Pack a model into the arrays of :class:`Params` (made read-only)."""
     from crane_env.physics.buffers import flat_params
 
-    return flat_params(p)[1]  # read-only views into one buffer (see buffers.py)
+    return flat_params(_params(model))[1]  # read-only views into one buffer (see buffers.py)
 
 
-def pack_flat(model: CraneModel) -> tuple[np.ndarray, Params]:
-    """The flat parameter buffer of ``model`` and its Params of views (buffers.py). ValueError
-    where a value, valid alone, takes a derived number past the float range (a drum radius of
-    1e-200 m squared, a gear of 1e200 squared)."""
+def pack_flat(model: CraneModel, memo: PackMemo | None = None) -> tuple[np.ndarray, Params]:
+    """The flat parameter buffer of ``model`` and its Params of views (buffers.py), both
+    read-only. ``memo`` (a :class:`PackMemo`) returns the buffer it holds for this very model,
+    and packs the parts it has packed before from its copies: the same numbers, faster.
+    ValueError where a value, valid alone, takes a derived number past the float range (a drum
+    radius of 1e-200 m squared, a gear of 1e200 squared)."""
     from crane_env.physics.buffers import flat_params
 
+    if memo is not None:
+        hit = memo.flat(model)
+        if hit is not None:
+            return hit
     try:
-        packed = pack(model)
+        packed = _params(model, memo)
     except ArithmeticError as e:  # ZeroDivisionError, OverflowError
         raise ValueError(
             f"CraneModel cannot be packed for the physics ({type(e).__name__}: {e}): a value past what "
             "its derived numbers can take"
         ) from e
-    return flat_params(packed)
+    buf, views = flat_params(packed)
+    if memo is not None:
+        memo.keep(model, buf, views)
+    return buf, views

@@ -35,7 +35,15 @@ from crane_env.physics.measures import (
     paper_base_coordinates,
     stability,
 )
-from crane_env.physics.model import N_SUPPORTS, ROPE_CHART_ROTATION, CraneModel, Ground, pack_flat, reference
+from crane_env.physics.model import (
+    N_SUPPORTS,
+    ROPE_CHART_ROTATION,
+    CraneModel,
+    Ground,
+    PackMemo,
+    pack_flat,
+    reference,
+)
 from crane_env.physics.rotations import rot_to_quat, rot_z
 from crane_env.physics.statics import HOLD_BASE_PRESSURE  # noqa: F401 - re-exported
 
@@ -100,7 +108,10 @@ class Simulator:
         self.model = model
         self._dt_given = dt is not None
         self.dt = self.model.dt if dt is None else dt
-        self.pflat, self.params = pack_flat(self.model)
+        #: the parameter packs of the last models and their unchanged parts (``model.PackMemo``):
+        #: a reset's draws on the base model and the episode's model then pack in a fraction
+        self._pack_memo = PackMemo()
+        self.pflat, self.params = pack_flat(self.model, self._pack_memo)
         self.wflat, self.work = flat_work()
         self.x = np.zeros(L.NX)
         self.cfg = np.ones(L.NC)
@@ -145,13 +156,14 @@ class Simulator:
         buffer's contents (the solvers' warm starts) carried over, so a copy runs bit for bit
         as the original would."""
         state = self.__dict__.copy()
-        for k in ("pflat", "params", "work"):
+        for k in ("pflat", "params", "work", "_pack_memo"):
             del state[k]
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
-        self.pflat, self.params = pack_flat(self.model)
+        self._pack_memo = PackMemo()
+        self.pflat, self.params = pack_flat(self.model, self._pack_memo)
         wflat, self.work = flat_work()
         wflat[:] = self.wflat
         self.wflat = wflat
@@ -162,7 +174,7 @@ class Simulator:
         if not isinstance(model, CraneModel):
             raise ValueError(f"model must be a CraneModel, got {type(model).__name__}")
         self.model = model
-        self.pflat, self.params = pack_flat(model)
+        self.pflat, self.params = pack_flat(model, self._pack_memo)
         if not self._dt_given:
             self.dt = model.dt
 
@@ -188,7 +200,7 @@ class Simulator:
             if not isinstance(g, Ground):
                 raise ValueError(f"grounds[{i}] must be a Ground, got {type(g).__name__}")
         self.model = self.model.replace(grounds=grounds)
-        self.pflat, self.params = pack_flat(self.model)
+        self.pflat, self.params = pack_flat(self.model, self._pack_memo)
 
     def reset(
         self,

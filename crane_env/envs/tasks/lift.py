@@ -81,6 +81,8 @@ class LiftTask(Task):
             for k in range(self.PATH_POINTS):
                 sk = swing + (s2 - swing) * k / (self.PATH_POINTS - 1)
                 lim = min(lim, sim.static_payload_limit(sk, e2, t2, r2, compliant=True))
+                if k == 0 and math.copysign(1.0, sk) == math.copysign(1.0, swing) and sk == swing:
+                    continue  # the start pose itself: its limit is ``limit`` (the same call, bit for bit)
                 lim = min(lim, sim.static_payload_limit(sk, elev, tel, rope, compliant=True))
             target = (float(hook[0]), float(hook[1]), float(hook[2]))
             return lim, {"target": target, "target_pose": (s2, e2, t2, r2)}, True
