@@ -75,7 +75,8 @@ def test_scenario_replay_gives_the_same_episode(env_id):
 def test_reward_is_the_sum_of_its_terms_and_reset_info_has_the_same_keys(env_id):
     """The reward is the sum of the info's reward terms; the cost is 1 exactly while the
     stability margin (the simulator's, capped at MARGIN_CAP as observed) is under the weights'
-    margin threshold; the reset's info has the step's keys."""
+    margin threshold; the reset's info has the step's keys, in the same order (one key set, as
+    Gymnasium's MuJoCo envs keep), ``is_success`` False, and at v1 ``after_termination`` False."""
     from crane_env.envs.observation import MARGIN_CAP
 
     env = gym.make(env_id)
@@ -88,7 +89,9 @@ def test_reward_is_the_sum_of_its_terms_and_reset_info_has_the_same_keys(env_id)
         assert terms and r == sum(terms.values())
         margin = min(u.sim.stability().margin, MARGIN_CAP)
         assert info["cost"] == float(margin < u.weights.margin_threshold), (info["cost"], margin)
-    assert set(info0) <= set(info) and all(k in info0 for k in terms)
+    assert list(info0) == list(info) and all(k in info0 for k in terms)
+    assert info0["is_success"] is False
+    assert info0.get("after_termination", False) is False and ("after_termination" in info0) == (u.version >= 1)
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -326,7 +329,9 @@ def test_bench_env_runs_and_prints_its_figures():
             m.group(1): float(m.group(2))
             for m in re.finditer(rf"^reset: (.*), calls per reset \({env_id}\): ([0-9.]+)$", r.stdout, re.M)
         }
-        assert calls["static payload limits"] >= (11 if env_id == "CraneLift-v1" else 1), calls  # the draw's
+        # the draw's: the start pose's, and on the Lift the target pose's and the start's along the
+        # path (PATH_POINTS each; the path's first start pose is the start pose, taken from its draw)
+        assert calls["static payload limits"] >= (10 if env_id == "CraneLift-v1" else 1), calls
         assert calls["settles (Simulator.reset)"] >= 1 and calls["start motion (Simulator.advance)"] <= 1, calls
 
 

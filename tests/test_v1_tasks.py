@@ -181,7 +181,7 @@ def test_the_terminal_state_is_absorbing_and_one_off_terms_come_once():
         assert env.sim.t == t
     env.reset(seed=seed)
     _, _, term3, _, info3 = env.step(np.zeros(5))
-    assert not term3 and "after_termination" not in info3
+    assert not term3 and info3["after_termination"] is False
 
 
 @pytest.mark.parametrize("difficulty", DIFFICULTIES)

@@ -156,8 +156,9 @@ class CraneEnv(gym.Env):
     for Lift, 300 = 30 s for Recover), applied by Gymnasium's TimeLimit; never a termination.
     A step after termination (Gymnasium leaves it undefined: call ``reset``) is, at v1, an
     absorbing state: no physics, reward 0 and every term 0, ``terminated`` again,
-    ``info["after_termination"] = True``; v0 stepped the physics on and charged the overturn
-    (or paid the success) again at every such step.
+    ``info["after_termination"] = True`` (False in every other v1 info, reset's included); v0
+    stepped the physics on and charged the overturn (or paid the success) again at every such
+    step.
 
     ## Arguments
     ``task`` (a name of :data:`crane_env.envs.tasks.TASKS`), ``model`` (a
@@ -434,6 +435,7 @@ class CraneEnv(gym.Env):
             obs = np.nan_to_num(self._obs, nan=0.0)
         self._last_obs = obs
         info = self._info({f"reward_{k}": 0.0 for k in self.task.reward_names})
+        self._end_info(info, False)
         if self.render_mode == "human":
             self.render()
         return self._last_obs.astype(np.float32), info
@@ -491,8 +493,7 @@ class CraneEnv(gym.Env):
             # a step after termination (Gymnasium leaves it undefined: call reset): v1 stays in
             # the terminal state, reward 0 and every term 0, terminated again
             info = self._info({f"reward_{k}": 0.0 for k in self.task.reward_names})
-            info["is_success"] = self._success
-            info["after_termination"] = True
+            self._end_info(info, self._success, after_termination=True)
             return self._last_obs.astype(np.float32), 0.0, True, False, info
         sim = self.sim
         status = sim.status
@@ -532,7 +533,7 @@ class CraneEnv(gym.Env):
         self._terminated = terminated
         self._success = bool(success)
         info = self._info(terms)
-        info["is_success"] = bool(success)
+        self._end_info(info, bool(success))
         return obs.astype(np.float32), reward, terminated, False, info
 
     # ------------------------------------------------------------------ observation, info
@@ -547,6 +548,14 @@ class CraneEnv(gym.Env):
         if not scale_and_clip(obs, self._obs_scale, OBS_BOUND):
             return None
         return obs.copy()
+
+    def _end_info(self, info: dict, success: bool, after_termination: bool = False) -> None:
+        """The info's last keys, the same at reset and at every step (as Gymnasium's MuJoCo envs
+        keep one key set): ``is_success`` (False at reset), and at v1 ``after_termination``
+        (True only on a step after termination, the absorbing state)."""
+        info["is_success"] = success
+        if self.version >= 1:
+            info["after_termination"] = after_termination
 
     def _info(self, terms: dict) -> dict:
         sim = self.sim
