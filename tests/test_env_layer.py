@@ -156,6 +156,85 @@ def test_sway_rates_are_the_finite_difference_of_the_sway(env_id):
     assert traj[0][0][s["sway_in_plane_rate"]] == 0.0 and traj[0][0][s["sway_out_of_plane_rate"]] == 0.0
 
 
+def _hang_rope_along(sim, u) -> None:
+    """Set the rope's spherical joint so that the rope points along the world unit vector ``u``
+    (no spin), as ``statics.hang_rope`` sets it along gravity, and refresh the outputs."""
+    from crane_env.physics.dynamics import rope_quaternion
+    from crane_env.physics.model import ROPE_CHART_ROTATION
+    from crane_env.physics.rotations import rot_x
+
+    d = (sim.work.R[L.IB_TIP] @ rot_x(ROPE_CHART_ROTATION)).T @ u
+    q10, q11 = math.atan2(d[1], d[0]), math.acos(max(-1.0, min(1.0, d[2])))
+    sim.x[L.Q_ROPE] = rope_quaternion(q10, q11, 0.0, ROPE_CHART_ROTATION)
+    sim._refresh()
+
+
+@pytest.mark.parametrize("env_id", ["CraneRecover-v1", "CraneLift-v1"])
+def test_sway_observation_is_the_ropes_angle_from_plumb_in_and_out_of_the_luffing_plane(env_id):
+    """The sway entries against the geometry of the rope, built here from world positions, not
+    from measures.py's formula. On an upright carrier the luffing plane is the vertical plane
+    of the boom (its pivot to its tip); a rope swung from plumb by theta within that plane,
+    away from the swing axis, reads sway_in_plane = theta and sway_out_of_plane = 0; swung by
+    theta out of it, counter-clockwise seen from above (about the swing axis), 0 and theta; and
+    a rope swung both ways reads the two angles of its projections, atan of each horizontal
+    component over the vertical one. The hook hangs where the rope points (the state was set
+    as meant). On a carrier rolled about the boom's horizontal direction by phi the luffing plane
+    tilts with it: a plumb rope reads no in-plane sway, and atan(sin phi) out of the plane (the
+    luff axis' inclination seen from plumb), the side angle that loads the boom sideways (so a
+    settled carrier, which leans a little, reads a plumb rope's out-of-plane sway as that)."""
+    env = gym.make(env_id).unwrapped
+    s, sc = env.observation_structure, env.observation_scales
+    env.reset(seed=0)
+    sim = env.sim
+    sim.set_model(env.sampler.base_model)  # level ground (a scenario's slope tilts gravity)
+    g = np.asarray(sim.params.gravity)
+    down = g / np.linalg.norm(g)  # plumb
+    assert down @ [0.0, 0.0, -1.0] == 1.0
+    for swing in (0.4, 2.3, -1.9):
+        # unsettled: the carrier exactly upright (a settled one leans a little, tilting the plane)
+        sim.reset(swing=swing, elevation=0.6, telescope=12.0, rope=6.0, payload=800.0, settle=False)
+        p, R = sim.work.p, sim.work.R
+        assert R[0][:, 2] @ -down == pytest.approx(1.0, abs=1e-15)
+        boom = p[L.IB_TIP] - p[L.IB_BOOM]
+        out = boom - (boom @ down) * down
+        out /= np.linalg.norm(out)
+        assert out @ (p[L.IB_TIP] - p[0]) > 0.0  # away from the swing axis
+        ccw = np.cross(-down, out)  # counter-clockwise about the swing axis, from above
+        for a, b in ((0.0, 0.0), (0.15, 0.0), (-0.1, 0.0), (0.0, 0.12), (0.0, -0.2), (0.1, 0.08), (-0.07, 0.13)):
+            u = down + math.tan(a) * out + math.tan(b) * ccw
+            u /= np.linalg.norm(u)
+            _hang_rope_along(sim, u)
+            rope = sim.hook_position - sim.work.p[L.IB_TIP]
+            np.testing.assert_allclose(rope / np.linalg.norm(rope), u, atol=1e-12)
+            obs = env._observe()
+            assert obs[s["sway_in_plane"]] * sc[s["sway_in_plane"]] == pytest.approx(a, abs=1e-12), (swing, a, b)
+            assert obs[s["sway_out_of_plane"]] * sc[s["sway_out_of_plane"]] == pytest.approx(b, abs=1e-12), (a, b)
+    # the carrier rolled about the boom's horizontal direction: the plane tilts, the rope hangs plumb
+    sim.reset(swing=0.4, elevation=0.6, telescope=12.0, rope=6.0, payload=800.0, settle=False)
+    p = sim.work.p
+    boom = p[L.IB_TIP] - p[L.IB_BOOM]
+    axis = boom - (boom @ down) * down
+    axis /= np.linalg.norm(axis)
+    for phi in (0.05, -0.08):
+        c, sn = math.cos(phi), math.sin(phi)
+        K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+        Rot = np.eye(3) + sn * K + (1.0 - c) * K @ K  # Rodrigues: phi about the boom's direction
+        state = sim.get_state()
+        R0 = Rot @ sim.base_rotation
+        from crane_env.physics.rotations import rot_to_quat
+
+        sim.x[L.Q_QUAT] = rot_to_quat(R0)
+        sim._refresh()
+        _hang_rope_along(sim, down)
+        tilt = math.asin(abs(sim.work.R[L.IB_CABIN][:, 2] @ down))  # the luff axis' inclination
+        assert tilt == pytest.approx(abs(phi), abs=1e-3)
+        obs = env._observe()
+        assert obs[s["sway_in_plane"]] * sc[s["sway_in_plane"]] == pytest.approx(0.0, abs=1e-12)
+        side = obs[s["sway_out_of_plane"]] * sc[s["sway_out_of_plane"]]
+        assert abs(side) == pytest.approx(math.atan(math.sin(tilt)), abs=1e-12), (phi, side)
+        sim.set_state(state)
+
+
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_each_reward_term_follows_its_formula_from_the_simulator_state(env_id):
     env = gym.make(env_id).unwrapped
