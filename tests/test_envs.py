@@ -338,9 +338,9 @@ def test_bench_env_runs_and_prints_its_figures():
 @pytest.mark.slow
 def test_throughput_and_scaling_benchmarks_run_and_print_their_figures():
     """bench_throughput (vector envs against one env doing the same work, PPO end to end),
-    bench_batched_waits (where the batched env's threads wait, and its job orders compared) and
-    bench_scaling (the SubprocVecEnv diagnosis) run in their smoke-test mode and print every
-    figure they name."""
+    bench_batched_waits (where the batched env's threads wait, and its job orders compared),
+    bench_scaling (the SubprocVecEnv diagnosis) and bench_events (what the event solves are
+    spent on, each scheme) run in their smoke-test mode and print every figure they name."""
     import re
     import subprocess
     import sys
@@ -403,6 +403,16 @@ def test_throughput_and_scaling_benchmarks_run_and_print_their_figures():
     for k in (2, 8, 32):
         assert re.search(rf"^batched, {k} envs, 2 threads / two free processes: [0-9.]+$", out, re.M), out
     assert re.search(r"^synthetic compiled loop, two free processes / one: [0-9.]+$", out, re.M), out
+    out = run("bench_events.py")
+    for scheme, steps in (("default", 60), ("fast", 30)):
+        got = {m.group(1): float(m.group(2)) for m in re.finditer(rf"^{scheme}: (.*): ([0-9.]+)$", out, re.M)}
+        assert got["physics steps a control step"] == steps, out
+        for name in ("contact-event solves a control step", "support switches a control step"):
+            assert name in got, out
+        flagged = got["steps flagged as hydraulic events"]
+        quiet = got["steps flagged as hydraulic events, of them with no regime change"]
+        assert 0 <= got["steps flagged as hydraulic events, with no regime change, two solves"] <= quiet <= flagged
+        assert 0.0 <= got["hydraulic-event solves in steps with no regime change (share)"] <= 1.0, out
 
 
 def _lift_path_limit(probe, sc, compliant=True):
