@@ -12,9 +12,10 @@ control step; the env reset when the crane tips past the tilt limit or the simul
   (``Simulator.event_counts``);
 - ``support switches a control step``: a support's normal force turning on or off across a
   physics step, in all and for each support that switched (``a``-``h``, ``SUPPORT_LABELS``);
-- ``chamber regime changes a control step``: a chamber's regime across a physics step (open
-  port relief: P over ``Hydraulics.p_port_relief``; void: a cavitation void or P under
-  ``p_vapour``; else smooth), in all;
+- ``chamber regime changes a control step``: a chamber's regime across a physics step
+  (``hydraulics._regime``, the test the integrator's event detection makes: open port relief,
+  P over ``Hydraulics.p_port_relief``; void, a cavitation void or P under ``p_vapour``; else
+  smooth), in all;
 - ``steps flagged as hydraulic events``: physics steps with hydraulic-event solves; ``of them
   with no regime change``: across which no chamber changed regime (the full step's predicted
   end pressures crossed a threshold that the substeps did not); ``of those, two solves``: the
@@ -46,19 +47,18 @@ if str(ROOT) not in sys.path:
 import gymnasium as gym  # noqa: E402
 
 import crane_env  # noqa: E402, F401  (registers the ids)
+from crane_env.physics import state as L  # noqa: E402
+from crane_env.physics.hydraulics import _regime  # noqa: E402
 from crane_env.physics.model import SUPPORT_LABELS  # noqa: E402
 
 SCHEMES = ("default", "fast")
 
 
-def _regimes(sim, p_port: float, p_vap: float) -> np.ndarray:
-    """Each chamber's regime (8,): 0 smooth, 1 port relief open, 3 void (``hydraulics._regime``)."""
-    h = sim.hydraulic
-    P = np.empty(8)
-    P[0::2], P[1::2] = h["P_1"], h["P_2"]
-    void = np.empty(8)
-    void[0::2], void[1::2] = h["void_1"], h["void_2"]
-    return np.where((void > 0.0) | (P < p_vap), 3, np.where(P > p_port, 1, 0))
+def _regimes(sim) -> np.ndarray:
+    """Each chamber's regime (8,): 0 smooth, 1 port relief open, 3 void (``hydraulics._regime``,
+    the integrator's own test)."""
+    hyd, x = sim.params.hyd, sim.x
+    return np.array([_regime(hyd, x[L.IPCH + k], x[L.IVV + k]) for k in range(8)])
 
 
 def count_events(env_id: str, scheme: str, control_steps: int, seed: int = 0) -> dict[str, float]:
@@ -76,16 +76,15 @@ def count_events(env_id: str, scheme: str, control_steps: int, seed: int = 0) ->
     resets = 0
     for _ in range(control_steps):
         volts = 10.0 * rng.uniform(-1.0, 1.0, n_act)[:4]
-        hyd = sim.model.hydraulics
         for _ in range(env.frame_skip):
             on0 = sim.support_forces > 0.0
-            reg0 = _regimes(sim, hyd.p_port_relief, hyd.p_vapour)
+            reg0 = _regimes(sim)
             c0 = sim.event_counts
             sim.control(volts, 1)
             dc = sim.event_counts - c0
             counts += dc
             on1 = sim.support_forces > 0.0
-            reg1 = _regimes(sim, hyd.p_port_relief, hyd.p_vapour)
+            reg1 = _regimes(sim)
             for i in np.nonzero(on0 != on1)[0]:
                 switches[SUPPORT_LABELS[int(i)]] += 1
             changed = int(np.count_nonzero(reg0 != reg1))
